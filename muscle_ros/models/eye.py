@@ -1,0 +1,116 @@
+"""Oculomotor plant: two antagonist muscles turning the eyeball (Spirito 2025, §6, Eq. 11).
+
+    θ̇ = ω,   J ω̇ = −β ω + R·F₁(α₁, L₁) − R·F₂(α₂, L₂),   L_i = L_i0 + (−1)^i R θ,
+
+with F_i = K(α_i, L_i)(L_i − L0(α_i)) of the control model, or any muscle model with a
+``net_force(alpha, L)`` method. Muscles only pull: with ``pull_only`` (default) each force
+is saturated at zero before it makes torque. Table 7 gives normalized mechanics
+(J = R = 1, β = 20, L10 = L20 = 0.5) and α₁ = 0.7, α₂ = 0.2, read as fractions of the
+maximal rate 120 pps (84 and 24 pps). θ [rad] is positive towards muscle 1 (REP 103:
+counter-clockwise about the axis); ω [rad/s]; torque [F_o·L_o]; time [s].
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+from scipy.integrate import solve_ivp
+from scipy.optimize import brentq
+
+from .control import ControlModel
+from .domain import ALPHA_RANGE
+
+
+@dataclass(frozen=True)
+class EyeParams:
+    """Table 7 (normalized units)."""
+
+    inertia: float = 1.0             # J
+    damping: float = 20.0            # β
+    radius: float = 1.0              # R [L_o per rad]
+    neutral_lengths: tuple = (0.5, 0.5)   # L10, L20 [L/L_o]
+
+
+TABLE_7 = EyeParams()
+TABLE_7_ALPHA = (0.7 * ALPHA_RANGE[1], 0.2 * ALPHA_RANGE[1])
+"""Table 7's α₁ = 0.7, α₂ = 0.2 as fractions of 120 pps → (84, 24) pps."""
+
+
+class EyeState(NamedTuple):
+    theta: float                     # [rad]
+    omega: float                     # [rad/s]
+
+
+class EyePlant:
+    """Eq. 11 with Table 7 defaults; ``muscles`` = (muscle 1, muscle 2) models."""
+
+    def __init__(self, params: EyeParams = TABLE_7, muscles=None, pull_only: bool = True):
+        if params.inertia <= 0 or params.damping < 0 or params.radius <= 0:
+            raise ValueError("eye needs inertia > 0, damping >= 0, radius > 0")
+        self.params = params
+        self.muscles = muscles or (ControlModel(), ControlModel())
+        self.pull_only = pull_only
+
+    def lengths(self, theta):
+        """L_i = L_i0 + (−1)^i R θ → (L1, L2) [L/L_o]."""
+        R, (L10, L20) = self.params.radius, self.params.neutral_lengths
+        return L10 - R * theta, L20 + R * theta
+
+    def length_rates(self, omega):
+        """L̇_i = (−1)^i R ω → (L̇1, L̇2) [L_o/s]."""
+        R = self.params.radius
+        return -R * omega, R * omega
+
+    def muscle_force(self, index: int, alpha, L):
+        """Force of muscle ``index`` (0 or 1) fed to the plant, saturated if pull-only."""
+        F = self.muscles[index].net_force(alpha, L)
+        return np.maximum(F, 0.0) if self.pull_only else F
+
+    def torque(self, F1, F2):
+        """τ = R (F1 − F2)."""
+        return self.params.radius * (F1 - F2)
+
+    def step(self, state: EyeState, torque: float, dt: float) -> EyeState:
+        """Exact solution of Eq. 11 over dt with the torque held constant (zero-order hold)."""
+        J, beta = self.params.inertia, self.params.damping
+        theta, omega = state
+        if beta == 0.0:
+            return EyeState(theta + omega * dt + 0.5 * torque / J * dt * dt, omega + torque / J * dt)
+        omega_inf = torque / beta
+        T = J / beta
+        decay = -math.expm1(-dt / T)                     # 1 − e^{−dt/T}
+        return EyeState(theta + omega_inf * dt + (omega - omega_inf) * T * decay,
+                        omega + (omega_inf - omega) * decay)
+
+    def total_torque(self, alpha1, alpha2, theta):
+        L1, L2 = self.lengths(theta)
+        return self.torque(self.muscle_force(0, alpha1, L1), self.muscle_force(1, alpha2, L2))
+
+    def equilibrium(self, alpha1: float, alpha2: float, bracket=(-0.1, 0.1)) -> float:
+        """θ where the torque vanishes for constant α₁, α₂ [rad] (first root in bracket)."""
+        f = lambda th: float(self.total_torque(alpha1, alpha2, th))  # noqa: E731
+        grid = np.linspace(*bracket, 401)
+        values = np.array([f(th) for th in grid])
+        sign_change = np.flatnonzero(np.sign(values[:-1]) != np.sign(values[1:]))
+        if len(sign_change) == 0:
+            raise ValueError(f"no equilibrium for alpha=({alpha1}, {alpha2}) in {bracket} rad")
+        i = int(sign_change[0])
+        return brentq(f, grid[i], grid[i + 1], xtol=1e-14)
+
+    def simulate(self, t, alpha1, alpha2, state: EyeState = EyeState(0.0, 0.0)):
+        """Continuous-time reference of Eq. 11 for α₁(t), α₂(t) callables or constants →
+        (θ(t), ω(t)) arrays; used for figures and to check the discrete step."""
+        a1 = alpha1 if callable(alpha1) else (lambda _t, v=alpha1: v)
+        a2 = alpha2 if callable(alpha2) else (lambda _t, v=alpha2: v)
+        J, beta = self.params.inertia, self.params.damping
+
+        def rhs(time, y):
+            tau = float(self.total_torque(a1(time), a2(time), y[0]))
+            return [y[1], (tau - beta * y[1]) / J]
+
+        t = np.asarray(t, dtype=float)
+        sol = solve_ivp(rhs, (t[0], t[-1]), list(state), t_eval=t, rtol=1e-9, atol=1e-12,
+                        max_step=float(np.min(np.diff(t))) * 10)
+        return sol.y[0], sol.y[1]
