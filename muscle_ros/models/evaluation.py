@@ -78,7 +78,7 @@ class EvaluationModel:
     def _passive(self, L):
         f1, f2, f3, f4, f5, f6 = self.params.f
         L = np.asarray(L, dtype=float)
-        return f1 + (f2 - f1) / (1.0 + 10.0 ** (f3 * (f4 - L))) + f5 * np.exp(f6 * L)
+        return f1 + (f2 - f1) / (1.0 + np.power(10.0, f3 * (f4 - L))) + f5 * np.exp(f6 * L)
 
     def net_force(self, alpha, L):
         """F_L + F_p before the saturation of Eq. 10 (negative below the rest length)."""

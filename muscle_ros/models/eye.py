@@ -46,31 +46,34 @@ class EyeState(NamedTuple):
 class EyePlant:
     """Eq. 11 with Table 7 defaults; ``muscles`` = (muscle 1, muscle 2) models."""
 
-    def __init__(self, params: EyeParams = TABLE_7, muscles=None, pull_only: bool = True):
+    def __init__(self, params: EyeParams = TABLE_7, muscles=None, pull_only: bool = True,
+                 directions=(1, -1)):
         if params.inertia <= 0 or params.damping < 0 or params.radius <= 0:
             raise ValueError("eye needs inertia > 0, damping >= 0, radius > 0")
+        if len(directions) != len(params.neutral_lengths):
+            raise ValueError("one direction per muscle (neutral_lengths)")
         self.params = params
-        self.muscles = muscles or (ControlModel(), ControlModel())
+        self.directions = tuple(directions)
+        self.muscles = muscles or tuple(ControlModel() for _ in self.directions)
         self.pull_only = pull_only
 
     def lengths(self, theta):
-        """L_i = L_i0 + (−1)^i R θ → (L1, L2) [L/L_o]."""
-        R, (L10, L20) = self.params.radius, self.params.neutral_lengths
-        return L10 - R * theta, L20 + R * theta
+        """L_i = L_i0 − d_i R θ (d = (+1, −1): Eq. 11's L_i0 + (−1)^i R θ) [L/L_o]."""
+        R = self.params.radius
+        return tuple(L0 - d * R * theta for L0, d in zip(self.params.neutral_lengths, self.directions))
 
     def length_rates(self, omega):
-        """L̇_i = (−1)^i R ω → (L̇1, L̇2) [L_o/s]."""
-        R = self.params.radius
-        return -R * omega, R * omega
+        """L̇_i = −d_i R ω [L_o/s]."""
+        return tuple(-d * self.params.radius * omega for d in self.directions)
 
     def muscle_force(self, index: int, alpha, L):
-        """Force of muscle ``index`` (0 or 1) fed to the plant, saturated if pull-only."""
+        """Force of muscle ``index`` fed to the plant, saturated at zero if pull-only."""
         F = self.muscles[index].net_force(alpha, L)
         return np.maximum(F, 0.0) if self.pull_only else F
 
-    def torque(self, F1, F2):
-        """τ = R (F1 − F2)."""
-        return self.params.radius * (F1 - F2)
+    def torque(self, *forces):
+        """τ = R Σ d_i F_i (Eq. 11: R F1 − R F2)."""
+        return self.params.radius * sum(d * F for d, F in zip(self.directions, forces))
 
     def step(self, state: EyeState, torque: float, dt: float) -> EyeState:
         """Exact solution of Eq. 11 over dt with the torque held constant (zero-order hold)."""
@@ -85,6 +88,7 @@ class EyePlant:
                         omega + (omega_inf - omega) * decay)
 
     def total_torque(self, alpha1, alpha2, theta):
+        """Torque of the antagonist pair at angle θ for rates α₁, α₂ [F_o·L_o]."""
         L1, L2 = self.lengths(theta)
         return self.torque(self.muscle_force(0, alpha1, L1), self.muscle_force(1, alpha2, L2))
 

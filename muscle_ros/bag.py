@@ -1,0 +1,369 @@
+"""rosbag2 bags (MCAP storage) that survive a crash; ROS-free.
+
+Layout, as ``ros2 bag record --max-bag-duration`` writes it::
+
+    BAG/metadata.yaml        rosbag2 metadata, version 9 (what Jazzy writes)
+    BAG/BAG_0.mcap           closed, complete MCAP files (ros2 profile, uncompressed)
+    BAG/BAG_1.mcap
+    BAG/BAG_<k>.mcap         the file being written (absent while idle)
+
+`BagWriter` stores the CDR bytes it is given unchanged.  It opens a file at the
+first message after a split and closes it ``split_seconds`` (wall clock) later, at
+the next `BagWriter.split_if_due` or `BagWriter.write` call.  After every close
+it rewrites ``metadata.yaml`` atomically (temporary file + ``os.replace``) so that
+it lists exactly the closed files; the open file is never listed.  Every file
+holds the schema and channel of every topic, with ``offered_qos_profiles`` empty
+(``ros2 bag play`` then offers reliable, volatile, keep-last 10).  A bag closed
+without any message gets one empty file, so that it carries the type definitions
+(`rosbags.highlevel.AnyReader` needs them).
+
+What a SIGKILL of the writing process leaves, and `recover` makes of it:
+
+- Closed files and the ``metadata.yaml`` listing them are intact: the bag opens
+  as it is, without the messages of the open file.
+- The open file holds its header and the chunks completed so far (a chunk is
+  built in memory and written when it reaches 1 MiB, or at close).  `recover`
+  salvages every message of the complete chunks (a truncated chunk, or one
+  failing its CRC, ends the salvage) into a closed file, and deletes the file if
+  no message survives.  A file cut anywhere after its data section (killed while
+  closing) is salvaged whole.
+- So at most the messages since the last close are lost: ``split_seconds`` plus
+  the delay of the caller's `split_if_due` calls (0.6 s in the recorder node).
+  A power loss may lose more: nothing is fsync'ed.
+
+`recover` rebuilds ``metadata.yaml`` from the ``*.mcap`` files alone (in split
+order), so it also repairs a missing, stale or damaged ``metadata.yaml``.  Run it
+only once the writer has stopped.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import struct
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import NamedTuple
+
+import yaml
+from mcap.exceptions import McapError
+from mcap.reader import make_reader
+from mcap.records import Channel, Message, Schema
+from mcap.stream_reader import StreamReader
+from mcap.writer import CompressionType, Writer
+from rosbags.rosbag2 import Reader
+from rosbags.typesys import Stores, get_typestore
+
+STORE = Stores.ROS2_JAZZY
+METADATA_VERSION = 9
+_QOS_NONE = '[]'  # offered_qos_profiles of a channel, as rosbags and rosbag2 write it
+_SPLIT_INDEX = re.compile(r'_(\d+)\.mcap$')
+
+
+class Topic(NamedTuple):
+    """A recorded topic's type, ``ros2msg`` definition and RIHS01 type hash."""
+
+    msgtype: str
+    msgdef: str
+    type_hash: str
+
+
+@dataclass
+class FileInfo:
+    """A closed file: name, first and last timestamps (ns), messages per topic."""
+
+    path: str
+    start_ns: int = 0
+    end_ns: int = 0
+    counts: dict[str, int] = field(default_factory=dict)
+
+    @property
+    def message_count(self) -> int:
+        """Messages in the file."""
+        return sum(self.counts.values())
+
+
+def topics_from_types(types: dict[str, str]) -> dict[str, Topic]:
+    """Map ``{topic: 'pkg/msg/Type'}`` to `Topic` entries from the Jazzy typestore."""
+    typestore = get_typestore(STORE)
+    unknown = sorted({t for t in types.values() if t not in typestore.fielddefs})
+    if unknown:
+        raise ValueError(f'message types not in the {STORE.name} typestore: {unknown}')
+    return {
+        name: Topic(msgtype, typestore.generate_msgdef(msgtype, ros_version=2)[0],
+                    typestore.hash_rihs01(msgtype))
+        for name, msgtype in types.items()
+    }
+
+
+class _McapFile:
+    """One MCAP file of a rosbag2 bag, written from first message to `close`."""
+
+    def __init__(self, path: Path, topics: dict[str, Topic]):
+        self.path = path
+        self.topics = topics
+        self.info = FileInfo(path.name, counts=dict.fromkeys(topics, 0))
+        self._stream = path.open('xb')
+        self._writer = Writer(self._stream, compression=CompressionType.NONE)
+        self._writer.start(profile='ros2', library='muscle_ros')
+        schemas: dict[str, int] = {}
+        self._channels: dict[str, int] = {}
+        for name, topic in topics.items():
+            if topic.msgtype not in schemas:
+                schemas[topic.msgtype] = self._writer.register_schema(
+                    topic.msgtype, 'ros2msg', topic.msgdef.encode())
+            self._channels[name] = self._writer.register_channel(
+                name, 'cdr', schemas[topic.msgtype],
+                {'offered_qos_profiles': _QOS_NONE, 'topic_type_hash': topic.type_hash})
+
+    def write(self, topic: str, t_ns: int, data: bytes) -> None:
+        """Append one message; timestamps must not decrease."""
+        self._writer.add_message(self._channels[topic], t_ns, data, t_ns)
+        if not self.info.message_count:
+            self.info.start_ns = t_ns
+        self.info.end_ns = t_ns
+        self.info.counts[topic] += 1
+
+    def close(self) -> FileInfo:
+        """Write the rosbag2 metadata record, the summary and the footer."""
+        own = bag_metadata(self.topics, [self.info])['rosbag2_bagfile_information']
+        self._writer.add_metadata(
+            'rosbag2', {'serialized_metadata': yaml.safe_dump(own, sort_keys=False)})
+        self._writer.finish()
+        self._stream.close()
+        return self.info
+
+
+def bag_metadata(topics: dict[str, Topic], files: list[FileInfo]) -> dict:
+    """The ``metadata.yaml`` content of a bag made of `files`, in rosbag2 key order."""
+    used = [f for f in files if f.message_count]
+    start = min((f.start_ns for f in used), default=0)
+    end = max((f.end_ns for f in used), default=0)
+    counts = {name: sum(f.counts.get(name, 0) for f in files) for name in topics}
+    return {'rosbag2_bagfile_information': {
+        'version': METADATA_VERSION,
+        'storage_identifier': 'mcap',
+        'duration': {'nanoseconds': end - start},
+        'starting_time': {'nanoseconds_since_epoch': start},
+        'message_count': sum(counts.values()),
+        'topics_with_message_count': [
+            {'topic_metadata': {'name': name, 'type': t.msgtype, 'serialization_format': 'cdr',
+                                'offered_qos_profiles': [], 'type_description_hash': t.type_hash},
+             'message_count': counts[name]}
+            for name, t in topics.items()],
+        'compression_format': '',
+        'compression_mode': '',
+        'relative_file_paths': [f.path for f in files],
+        'files': [
+            {'path': f.path, 'starting_time': {'nanoseconds_since_epoch': f.start_ns},
+             'duration': {'nanoseconds': f.end_ns - f.start_ns}, 'message_count': f.message_count}
+            for f in files],
+        'custom_data': None,
+        'ros_distro': 'jazzy',
+    }}
+
+
+def _write_metadata(bag_dir: Path, topics: dict[str, Topic], files: list[FileInfo]) -> None:
+    tmp = bag_dir / 'metadata.yaml.tmp'
+    tmp.write_text(yaml.safe_dump(bag_metadata(topics, files), sort_keys=False))
+    os.replace(tmp, bag_dir / 'metadata.yaml')
+
+
+class BagWriter:
+    """Write a rosbag2 directory split into closed MCAP files every `split_seconds`.
+
+    `topics` maps topic names to ``pkg/msg/Type`` (Jazzy typestore types).  The
+    directory must not exist.  Timestamps are clamped to be non-decreasing, so the
+    files are in time order.  `counts` holds the messages written per topic, the
+    open file included.  Not thread-safe.
+    """
+
+    def __init__(self, bag_dir: str | os.PathLike, topics: dict[str, str],
+                 split_seconds: float = 0.5):
+        if split_seconds <= 0:
+            raise ValueError(f'split_seconds must be > 0, got {split_seconds}')
+        self.path = Path(bag_dir)
+        self.split_seconds = split_seconds
+        self._topics = topics_from_types(topics)
+        self._files: list[FileInfo] = []
+        self._current: _McapFile | None = None
+        self._opened_at = 0.0
+        self._last_ns = 0
+        self._closed = False
+        self.counts: dict[str, int] = dict.fromkeys(topics, 0)
+        self.path.mkdir(parents=True)
+        _write_metadata(self.path, self._topics, self._files)
+
+    def write(self, topic: str, data: bytes, t_ns: int) -> None:
+        """Record the serialized (CDR) message `data` received at `t_ns` (ns since epoch)."""
+        if self._closed:
+            raise ValueError(f'bag {self.path} is closed')
+        if topic not in self._topics:
+            raise KeyError(f'topic {topic!r} is not recorded in {self.path}')
+        self.split_if_due()
+        if self._current is None:
+            self._open_file()
+        self._last_ns = max(t_ns, self._last_ns)
+        self._current.write(topic, self._last_ns, data)
+        self.counts[topic] += 1
+
+    def split_if_due(self) -> bool:
+        """Close the open file if it is `split_seconds` old; True if it did."""
+        if self._current is None or time.monotonic() - self._opened_at < self.split_seconds:
+            return False
+        self._close_current()
+        return True
+
+    def close(self) -> None:
+        """Close the open file; idempotent.
+
+        A bag that got no message gets one empty file, to hold the type definitions.
+        """
+        if self._current is None and not self._files and not self._closed:
+            self._open_file()
+        if self._current is not None:
+            self._close_current()
+        self._closed = True
+
+    @property
+    def files(self) -> list[str]:
+        """Names of the closed files, in order."""
+        return [f.path for f in self._files]
+
+    def _open_file(self) -> None:
+        name = f'{self.path.name}_{len(self._files)}.mcap'
+        self._current = _McapFile(self.path / name, self._topics)
+        self._opened_at = time.monotonic()
+
+    def _close_current(self) -> None:
+        current, self._current = self._current, None
+        self._files.append(current.close())
+        _write_metadata(self.path, self._topics, self._files)
+
+    def __enter__(self) -> BagWriter:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def _read_closed(path: Path) -> tuple[dict[str, Topic], FileInfo] | None:
+    """Topics and `FileInfo` from a closed file's summary; None if it has none."""
+    try:
+        with path.open('rb') as stream:
+            summary = make_reader(stream).get_summary()
+    except (McapError, struct.error, ValueError, OSError):
+        return None
+    if summary is None or summary.statistics is None:
+        return None
+    stats = summary.statistics
+    topics = {
+        ch.topic: Topic(summary.schemas[ch.schema_id].name,
+                        summary.schemas[ch.schema_id].data.decode(),
+                        ch.metadata.get('topic_type_hash', ''))
+        for ch in summary.channels.values()
+    }
+    info = FileInfo(path.name, stats.message_start_time, stats.message_end_time,
+                    {ch.topic: stats.channel_message_counts.get(ch.id, 0)
+                     for ch in summary.channels.values()})
+    return topics, info
+
+
+def _salvage(path: Path) -> tuple[dict[str, Topic], FileInfo] | None:
+    """Rewrite the complete records of an unfinished file as a closed file.
+
+    Returns None (and deletes the file) if it holds no complete message.
+    """
+    schemas: dict[int, Schema] = {}
+    channels: dict[int, Channel] = {}
+    messages: list[Message] = []
+    with path.open('rb') as stream:
+        try:
+            for record in StreamReader(stream, validate_crcs=True).records:
+                if isinstance(record, Schema):
+                    schemas[record.id] = record
+                elif isinstance(record, Channel):
+                    channels[record.id] = record
+                elif isinstance(record, Message):
+                    messages.append(record)
+        except (McapError, struct.error, ValueError):
+            pass
+    messages = [m for m in messages
+                if m.channel_id in channels and channels[m.channel_id].schema_id in schemas]
+    if not messages:
+        path.unlink()
+        return None
+    topics = {
+        ch.topic: Topic(schemas[ch.schema_id].name, schemas[ch.schema_id].data.decode(),
+                        ch.metadata.get('topic_type_hash', ''))
+        for ch in channels.values() if ch.schema_id in schemas
+    }
+    tmp = path.with_name(path.name + '.salvage')
+    tmp.unlink(missing_ok=True)
+    out = _McapFile(tmp, topics)
+    for m in sorted(messages, key=lambda m: m.log_time):
+        out.write(channels[m.channel_id].topic, m.log_time, m.data)
+    info = out.close()
+    os.replace(tmp, path)
+    info.path = path.name
+    return topics, info
+
+
+def _split_order(path: Path) -> tuple[int, str]:
+    match = _SPLIT_INDEX.search(path.name)
+    return (int(match.group(1)) if match else 2**63, path.name)
+
+
+def recover(bag_dir: str | os.PathLike) -> dict:
+    """Make a crashed recording readable; see the module docstring.
+
+    Returns ``{'bag', 'files', 'salvaged': {file: messages}, 'dropped': [files],
+    'counts': {topic: messages}}``.
+    """
+    path = Path(bag_dir)
+    if not path.is_dir():
+        raise FileNotFoundError(f'no bag directory {path}')
+    topics: dict[str, Topic] = {}
+    files: list[FileInfo] = []
+    salvaged: dict[str, int] = {}
+    dropped: list[str] = []
+    for mcap_path in sorted(path.glob('*.mcap'), key=_split_order):
+        read = _read_closed(mcap_path)
+        if read is None:
+            read = _salvage(mcap_path)
+            if read is None:
+                dropped.append(mcap_path.name)
+                continue
+            salvaged[mcap_path.name] = read[1].message_count
+        for name, topic in read[0].items():
+            topics.setdefault(name, topic)
+        files.append(read[1])
+    (path / 'metadata.yaml.tmp').unlink(missing_ok=True)
+    _write_metadata(path, topics, files)
+    counts = {name: sum(f.counts.get(name, 0) for f in files) for name in topics}
+    return {'bag': str(path), 'files': [f.path for f in files], 'salvaged': salvaged,
+            'dropped': dropped, 'counts': counts}
+
+
+def read_bag(bag_dir: str | os.PathLike,
+             topics: list[str] | None = None) -> dict[str, list[tuple[int, object]]]:
+    """Deserialize a bag: ``{topic: [(t_ns, message), ...]}`` in time order.
+
+    `topics` restricts the result; every listed topic of the bag gets a (possibly
+    empty) list.  Messages are rosbags dataclasses (Jazzy typestore).
+    """
+    typestore = get_typestore(STORE)
+    with Reader(bag_dir) as reader:
+        wanted = [c for c in reader.connections if topics is None or c.topic in topics]
+        out: dict[str, list[tuple[int, object]]] = {c.topic: [] for c in wanted}
+        if wanted:
+            for conn, t_ns, raw in reader.messages(connections=wanted):
+                out[conn.topic].append((t_ns, typestore.deserialize_cdr(raw, conn.msgtype)))
+    return out
+
+
+def message_counts(bag_dir: str | os.PathLike) -> dict[str, int]:
+    """Messages per topic, as ``metadata.yaml`` lists them."""
+    with Reader(bag_dir) as reader:
+        return {name: info.msgcount for name, info in reader.topics.items()}

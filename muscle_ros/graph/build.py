@@ -1,0 +1,65 @@
+"""From a validated :class:`~muscle_ros.graph.schema.Config` to the blocks of the graph.
+
+One function per node kind, so that a ROS node builds its block exactly as the offline
+simulator does (the node's parameters are this same config).
+"""
+from __future__ import annotations
+
+from .blocks import EyeBlock, MuscleBlock, SpindleBlock, TargetBlock, delay_ticks
+from .cns import CnsBlock
+from .schema import Config
+
+
+def muscle_block(config: Config, name: str) -> MuscleBlock:
+    m = _muscle(config, name)
+    return MuscleBlock(m["name"], m["direction"], m["neutral_length"], config.eye["radius"],
+                       m["model"], m["length_policy"], m["initial_alpha"],
+                       config.eye["initial_angle"],
+                       delay_ticks(config.delays["efferent_ms"], config.dt))
+
+
+def spindle_block(config: Config, name: str) -> SpindleBlock:
+    s = config.spindle
+    return SpindleBlock(_muscle(config, name)["name"], s["optimal_length_mm"],
+                        s["reference_length"], s["deadband_mm_s"],
+                        delay_ticks(config.delays["efferent_ms"], config.dt),
+                        delay_ticks(config.delays["afferent_ms"], config.dt))
+
+
+def eye_block(config: Config) -> EyeBlock:
+    e = config.eye
+    return EyeBlock([m["name"] for m in config.muscles], [m["direction"] for m in config.muscles],
+                    [m["neutral_length"] for m in config.muscles], e["inertia"], e["damping"],
+                    e["radius"], e["initial_angle"], e["pull_only"])
+
+
+def cns_block(config: Config) -> CnsBlock:
+    c, s = config.cns, config.spindle
+    return CnsBlock(config.muscles, radius=config.eye["radius"],
+                    optimal_length_mm=s["optimal_length_mm"],
+                    reference_length=s["reference_length"],
+                    initial_angle=config.eye["initial_angle"],
+                    **{k: v for k, v in c.items() if k != "targets"})
+
+
+def target_block(config: Config) -> TargetBlock:
+    return TargetBlock(config.cns["targets"])
+
+
+def plant_blocks(config: Config) -> list:
+    """Every block but the CNS: what the bring-up runs when the controller is swapped."""
+    names = [m["name"] for m in config.muscles]
+    return ([target_block(config)] + [muscle_block(config, n) for n in names]
+            + [spindle_block(config, n) for n in names] + [eye_block(config)])
+
+
+def all_blocks(config: Config) -> list:
+    return [cns_block(config)] + plant_blocks(config)
+
+
+def _muscle(config: Config, name: str) -> dict:
+    for m in config.muscles:
+        if m["name"] == name:
+            return m
+    raise KeyError(f"no muscle {name!r} in {config.source} (have "
+                   f"{', '.join(m['name'] for m in config.muscles)})")

@@ -1,0 +1,132 @@
+"""The default CNS controller: saccades from proprioception only (paper §6).
+
+The CNS never reads the eye: it reconstructs θ from the Spindle II rates of all muscles.
+A II afferent whose muscle holds or shortens (ξ = 0, x → 0) reads
+y = K_L (s − L̄) + K_γ γ; one whose muscle lengthens (ξ = 1, x → K_L s) reads
+y = K_L s + K_γ γ. Inverting either through s_i = (L_i0 − d_i R θ − L_ref)·L_o,mm gives
+two candidate angles per muscle, θ̂_i^hold and θ̂_i^len = θ̂_i^hold + L̄/(L_o,mm d_i R).
+Each tick the decoder keeps, per muscle, the candidate closest to the previous estimate
+if it lies within ``gate_rad`` of it, and averages the kept candidates; a muscle whose
+candidates are both farther is in a mode transient (at a hold, II's filter state decays
+with p̲ while the (1 − ξ)K_L(s − L̄) term has appeared, so its rate steps up by
+≈ K_L(s − L̄) and relaxes over ≈ 1/p̲) and is ignored. With no muscle kept for
+``reacquire_s`` the estimate restarts from the least-spread mode hypothesis (all hold,
+or the muscles of one direction lengthening). θ̂ is low-passed
+(``estimate_time_constant_s``), and a PI law on e = θ* − θ̂ drives agonists and antagonists differentially around a co-contraction level:
+
+    u = kp·e + ki·∫e dt,     α_i = clip(α_c + d_i·u, 0, α_max),     γ_i = γ.
+
+α_max defaults to 90 pps: the rest length L0(α) is shortest near 92 pps and grows again
+towards 120 pps (Table 3 and the identified fit alike), so a stronger drive pulls less
+(at 120 pps the reachable angle drops from 0.09 to 0.04 rad). The integral is frozen while
+every command is clipped (anti-windup). The decoder ignores the
+small velocity terms K_L̇ L̇ and, for ≈ 1/p̲ after a movement stops, the decaying filter
+state of the muscle that was lengthening; at fixation the estimate is exact.
+"""
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+from ..models.domain import ALPHA_RANGE
+from ..models.spindle import SpindleIIParams
+from .blocks import SCALAR, TARGET_TOPIC, Port, muscle_topics
+
+
+class CnsState(NamedTuple):
+    decoded: float        # gated θ̂ [rad]
+    estimate: float       # low-passed θ̂ [rad]
+    integral: float       # ∫ e dt [rad·s]
+    unseen: int           # ticks since a muscle last passed the gate
+
+
+class CnsBlock:
+    """PI saccade controller on the spindle-reconstructed angle (module doc)."""
+
+    def __init__(self, muscles, co_contraction=60.0, alpha_max=90.0, kp=4000.0, ki=200.0, gamma=0.0,
+                 estimate_time_constant_s=0.02, gate_rad=0.005, reacquire_s=0.5, radius=1.0, optimal_length_mm=40.0,
+                 reference_length=0.3, initial_angle=0.0, spindle_ii=SpindleIIParams()):
+        self.name = "cns"
+        self.muscles = [m["name"] for m in muscles]
+        self.inputs = {"target": Port(TARGET_TOPIC, SCALAR)}
+        self.outputs = {}
+        for m in self.muscles:
+            topics = muscle_topics(m)
+            self.inputs[f"{m}.ii"] = Port(topics["ii"], SCALAR)
+            self.outputs[f"{m}.alpha"] = Port(topics["alpha"], SCALAR)
+            self.outputs[f"{m}.gamma"] = Port(topics["gamma"], SCALAR)
+        # θ̂_i^hold = offset_i − scale_i · y_II,i, and θ̂_i^len = θ̂_i^hold + shift_i
+        ii = spindle_ii
+        self.decoders = []
+        for m in muscles:
+            arm = m["direction"] * radius
+            stretch_at_rate0 = ii.threshold - ii.gamma_gain * gamma / ii.length_gain
+            offset = (m["neutral_length"] - reference_length - stretch_at_rate0 / optimal_length_mm) / arm
+            scale = 1.0 / (ii.length_gain * optimal_length_mm * arm)
+            shift = ii.threshold / (optimal_length_mm * arm)
+            self.decoders.append((f"{m['name']}.ii", offset, scale, shift, m["direction"], m["name"]))
+        self.co_contraction = co_contraction
+        self.alpha_max = alpha_max
+        self.headroom = max(alpha_max - co_contraction, co_contraction)   # |u| beyond: all clipped
+        self.kp, self.ki, self.gamma = kp, ki, gamma
+        self.time_constant = estimate_time_constant_s
+        self.gate = gate_rad
+        self.reacquire_s = reacquire_s
+        self.initial_angle = initial_angle
+
+    def initial_state(self) -> CnsState:
+        return CnsState(self.initial_angle, self.initial_angle, 0.0, 0)
+
+    def _commands(self, u: float) -> dict:
+        out = {}
+        for *_, direction, name in self.decoders:
+            alpha = self.co_contraction + direction * u
+            out[f"{name}.alpha"] = min(max(alpha, ALPHA_RANGE[0]), self.alpha_max)
+            out[f"{name}.gamma"] = self.gamma
+        return out
+
+    def initial_outputs(self, state):
+        return self._commands(0.0)
+
+    def candidates(self, inputs) -> list:
+        """(θ̂^hold, θ̂^len − θ̂^hold, direction) per muscle from its II rate [rad]."""
+        return [(offset - scale * inputs[key], shift, direction)
+                for key, offset, scale, shift, direction, _ in self.decoders]
+
+    def decode(self, inputs, previous: float):
+        """Gated θ̂ (module doc) → (angle, number of muscles kept)."""
+        kept = []
+        for theta, shift, _ in self.candidates(inputs):
+            nearest = min(theta, theta + shift, key=lambda c: abs(c - previous))
+            if abs(nearest - previous) <= self.gate:
+                kept.append(nearest)
+        if not kept:
+            return previous, 0
+        return sum(kept) / len(kept), len(kept)
+
+    def reacquire(self, inputs) -> float:
+        """θ̂ of the best-agreeing mode hypothesis, from the II rates alone [rad]."""
+        hold = self.candidates(inputs)
+        best = None
+        for lengthening in (0, -1, 1):
+            angles = [theta + shift if direction == lengthening else theta
+                      for theta, shift, direction in hold]
+            spread = max(angles) - min(angles)
+            if best is None or spread < best[0]:
+                best = (spread, sum(angles) / len(angles))
+        return best[1]
+
+    def step(self, state: CnsState, inputs, dt):
+        decoded, kept = self.decode(inputs, state.decoded)
+        unseen = 0 if kept else state.unseen + 1
+        if unseen * dt > self.reacquire_s:
+            decoded, unseen = self.reacquire(inputs), 0
+        blend = -math.expm1(-dt / self.time_constant)
+        estimate = state.estimate + (decoded - state.estimate) * blend
+        error = inputs["target"] - estimate
+        integral = state.integral + error * dt
+        u = self.kp * error + self.ki * integral
+        if abs(u) > self.headroom:                          # all clipped: freeze the integral
+            integral = state.integral
+            u = self.kp * error + self.ki * integral
+        return CnsState(decoded, estimate, integral, unseen), self._commands(u)

@@ -1,0 +1,238 @@
+"""The one configuration schema: every YAML key with its type, unit, default and check.
+
+:func:`load` validates a whole file once (unknown key, wrong type, out-of-range value →
+:class:`ConfigError` naming file and key) and returns a :class:`Config` of plain typed
+values; nothing downstream re-validates. ``muscle-ros config --table`` prints the
+README's parameter table from :data:`SCHEMA`.
+"""
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+import yaml
+
+
+class ConfigError(ValueError):
+    """A configuration file is invalid; the message names file and key."""
+
+
+@dataclass(frozen=True)
+class Field:
+    type: type
+    default: Any
+    unit: str
+    doc: str
+    check: Callable[[Any], bool] | None = None
+    check_doc: str = ""
+
+
+def positive(x): return x > 0
+def non_negative(x): return x >= 0
+
+
+def one_of(*values):
+    return lambda x: x in values
+
+
+RUN = {
+    "mode": Field(str, "stepped", "", "timing mode: `stepped` (sim time on /clock, "
+                  "reproducible) or `realtime` (wall-clock timers)",
+                  one_of("stepped", "realtime"), "stepped|realtime"),
+    "rate_hz": Field(float, 1000.0, "Hz", "step rate of every node (dt = 1/rate)", positive, "> 0"),
+    "duration_s": Field(float, 10.0, "s", "run length (sim time in stepped mode)", positive, "> 0"),
+    "layout": Field(str, "processes", "", "`processes`: one process per node; `single`: "
+                    "all nodes in one process", one_of("processes", "single"), "processes|single"),
+    "controller": Field(str, "cns", "", "executable of the CNS node (`cns`, a path, a "
+                        "`package/executable`), or `none` to leave the slot to a node you start"),
+    "discovery_range": Field(str, "LOCALHOST", "", "ROS_AUTOMATIC_DISCOVERY_RANGE for the "
+                             "graph", one_of("LOCALHOST", "SUBNET", "OFF", "SYSTEM_DEFAULT"),
+                             "LOCALHOST|SUBNET|OFF|SYSTEM_DEFAULT"),
+    "discovery_timeout_s": Field(float, 20.0, "s", "give up if the graph is not matched by then",
+                                 positive, "> 0"),
+    "split_s": Field(float, 0.5, "s", "recorder: close a bag file every split_s (wall) so a "
+                     "crash loses at most that much", positive, "> 0"),
+}
+DELAYS = {
+    "efferent_ms": Field(float, 0.0, "ms", "CNS → muscle (α) and → spindle (γ) transport delay",
+                         non_negative, ">= 0"),
+    "afferent_ms": Field(float, 0.0, "ms", "spindle (Ia, II) → CNS transport delay",
+                         non_negative, ">= 0"),
+}
+EYE = {
+    "inertia": Field(float, 1.0, "F_o·L_o·s²/rad", "J (Table 7)", positive, "> 0"),
+    "damping": Field(float, 20.0, "F_o·L_o·s/rad", "β (Table 7)", non_negative, ">= 0"),
+    "radius": Field(float, 1.0, "L_o/rad", "R, moment arm (Table 7)", positive, "> 0"),
+    "initial_angle": Field(float, 0.0, "rad", "θ at t = 0"),
+    "pull_only": Field(bool, True, "", "saturate each muscle force at zero before it makes torque"),
+}
+MUSCLE = {
+    "name": Field(str, None, "", "node and topic namespace (`/<name>/alpha`, ...)",
+                  lambda s: s.isidentifier(), "an identifier"),
+    "direction": Field(int, None, "", "+1: contraction turns θ positive (L = L0 − Rθ); "
+                       "−1: negative (L = L0 + Rθ)", one_of(1, -1), "+1|-1"),
+    "neutral_length": Field(float, 0.5, "L/L_o", "L_i0, length at θ = 0 (Table 7)", positive, "> 0"),
+    "model": Field(str, "control", "", "`control` (identified), `control_published` "
+                   "(Tables 3–4), `evaluation` (Tables 1–2)",
+                   one_of("control", "control_published", "evaluation"),
+                   "control|control_published|evaluation"),
+    "length_policy": Field(str, "clip", "", "L outside [0.4, 1.5] L_o: `clip` (counted) or "
+                           "`extrapolate`", one_of("clip", "extrapolate"), "clip|extrapolate"),
+    "initial_alpha": Field(float, 0.0, "pps", "α before the first command", lambda a: 0 <= a <= 120,
+                           "0..120"),
+}
+SPINDLE = {
+    "optimal_length_mm": Field(float, 40.0, "mm", "L_o, converts L/L_o to spindle stretch",
+                               positive, "> 0"),
+    "reference_length": Field(float, 0.3, "L/L_o", "length of zero spindle stretch", non_negative,
+                              ">= 0"),
+    "deadband_mm_s": Field(float, 0.05, "mm/s", "|L̇| at or below it is the hold mode (L̇ = 0)",
+                           non_negative, ">= 0"),
+}
+CNS = {
+    "targets": Field(list, [[0.0, 0.0]], "[s, rad]", "saccade schedule: θ* = angle of the last "
+                     "entry with t ≤ now", None, ""),
+    "co_contraction": Field(float, 60.0, "pps", "α of both muscles at zero command",
+                            lambda a: 0 <= a <= 120, "0..120"),
+    "alpha_max": Field(float, 90.0, "pps", "highest α commanded (L0(α) is shortest near 92 pps)",
+                       lambda a: 0 < a <= 120, "in (0, 120]"),
+    "kp": Field(float, 4000.0, "pps/rad", "proportional gain on θ* − θ̂", non_negative, ">= 0"),
+    "ki": Field(float, 200.0, "pps/(rad·s)", "integral gain", non_negative, ">= 0"),
+    "gamma": Field(float, 0.0, "pps", "γ_d drive sent to every spindle", non_negative, ">= 0"),
+    "estimate_time_constant_s": Field(float, 0.02, "s", "low-pass of the spindle-based θ̂",
+                                      positive, "> 0"),
+    "gate_rad": Field(float, 0.005, "rad", "a muscle's decoded angle farther than this from "
+                      "the last estimate is a mode transient and ignored", positive, "> 0"),
+    "reacquire_s": Field(float, 0.5, "s", "with no muscle inside the gate for this long, "
+                         "re-decode from scratch", positive, "> 0"),
+}
+SCHEMA = {"run": RUN, "delays": DELAYS, "eye": EYE, "muscles": [MUSCLE], "spindle": SPINDLE,
+          "cns": CNS}
+DEFAULT_MUSCLES = [{"name": "medial_rectus", "direction": 1},
+                   {"name": "lateral_rectus", "direction": -1}]
+
+
+@dataclass(frozen=True)
+class Config:
+    """A validated configuration: one typed dict per section, ``muscles`` a list of dicts."""
+
+    run: dict
+    delays: dict
+    eye: dict
+    muscles: list
+    spindle: dict
+    cns: dict
+    source: str = "<defaults>"
+
+    @property
+    def dt(self) -> float:
+        return 1.0 / self.run["rate_hz"]
+
+    @property
+    def steps(self) -> int:
+        return int(round(self.run["duration_s"] * self.run["rate_hz"]))
+
+    def as_dict(self) -> dict:
+        return {k: copy.deepcopy(getattr(self, k)) for k in SCHEMA}
+
+
+def _coerce(value, field: Field, where: str):
+    if field.type is float and isinstance(value, int) and not isinstance(value, bool):
+        value = float(value)                 # YAML `20` for a double: typed here, once
+    if not isinstance(value, field.type) or (field.type is not bool and isinstance(value, bool)):
+        raise ConfigError(f"{where}: expected {field.type.__name__}, got {value!r}")
+    if field.type is float and not math.isfinite(value):
+        raise ConfigError(f"{where}: must be finite, got {value!r}")
+    if field.check and not field.check(value):
+        raise ConfigError(f"{where}: {value!r} is not {field.check_doc}")
+    return value
+
+
+def _section(data, fields: dict, where: str) -> dict:
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"{where}: expected a mapping, got {type(data).__name__}")
+    unknown = sorted(set(data) - set(fields))
+    if unknown:
+        raise ConfigError(f"{where}.{unknown[0]}: unknown key (known: {', '.join(fields)})")
+    out = {}
+    for key, field in fields.items():
+        if key in data:
+            out[key] = _coerce(data[key], field, f"{where}.{key}")
+        elif field.default is None:
+            raise ConfigError(f"{where}.{key}: required")
+        else:
+            out[key] = copy.deepcopy(field.default)
+    return out
+
+
+def _targets(targets, where: str) -> list:
+    out = []
+    for i, entry in enumerate(targets):
+        if (not isinstance(entry, list) or len(entry) != 2
+                or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in entry)):
+            raise ConfigError(f"{where}[{i}]: expected [t_s, theta_rad], got {entry!r}")
+        t, theta = float(entry[0]), float(entry[1])
+        if not (math.isfinite(t) and math.isfinite(theta)) or (out and t < out[-1][0]) or t < 0:
+            raise ConfigError(f"{where}[{i}]: times must be finite, >= 0 and non-decreasing")
+        out.append([t, theta])
+    if not out:
+        raise ConfigError(f"{where}: at least one [t_s, theta_rad] entry")
+    return out
+
+
+def validate(data: dict, source: str = "<dict>") -> Config:
+    """Validate a parsed YAML mapping; raise :class:`ConfigError` naming ``source`` and key."""
+    try:
+        if data is None:
+            data = {}
+        if not isinstance(data, dict):
+            raise ConfigError(f"top level: expected a mapping, got {type(data).__name__}")
+        unknown = sorted(set(data) - set(SCHEMA))
+        if unknown:
+            raise ConfigError(f"{unknown[0]}: unknown section (known: {', '.join(SCHEMA)})")
+        sections = {k: _section(data.get(k), SCHEMA[k], k) for k in ("run", "delays", "eye",
+                                                                     "spindle", "cns")}
+        sections["cns"]["targets"] = _targets(sections["cns"]["targets"], "cns.targets")
+        muscles = data.get("muscles", DEFAULT_MUSCLES)
+        if not isinstance(muscles, list) or not muscles:
+            raise ConfigError("muscles: expected a non-empty list")
+        sections["muscles"] = [_section(m, MUSCLE, f"muscles[{i}]") for i, m in enumerate(muscles)]
+        names = [m["name"] for m in sections["muscles"]]
+        if len(set(names)) != len(names):
+            raise ConfigError("muscles: names must be unique")
+        if not {1, -1} <= {m["direction"] for m in sections["muscles"]}:
+            raise ConfigError("muscles: need at least one muscle of each direction (+1 and -1)")
+        return Config(**sections, source=source)
+    except ConfigError as err:
+        raise ConfigError(f"{source}: {err}") from None
+
+
+def load(path) -> Config:
+    """Read and validate a YAML file (missing file and YAML syntax are ConfigErrors too)."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as err:
+        raise ConfigError(f"{path}: cannot read: {err.strerror}") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as err:
+        raise ConfigError(f"{path}: malformed YAML: {err}") from None
+    return validate(data, str(path))
+
+
+def parameter_table() -> str:
+    """Markdown table of every key (the README's parameter table)."""
+    rows = ["| key | type | unit | default | meaning |", "|---|---|---|---|---|"]
+    for section, fields in SCHEMA.items():
+        if isinstance(fields, list):
+            fields, section = fields[0], f"{section}[]"
+        for key, f in fields.items():
+            default = "required" if f.default is None else f"`{f.default}`"
+            rows.append(f"| `{section}.{key}` | {f.type.__name__} | {f.unit} | {default} | {f.doc} |")
+    return "\n".join(rows)

@@ -1,0 +1,68 @@
+"""The offline executor: the same blocks, stepped in one Python loop (no ROS).
+
+Tick 0 publishes every block's initial outputs; tick k ≥ 1 steps every block on the
+messages of tick k − 1 (see :mod:`muscle_ros.graph.blocks`). The trace holds, per topic,
+the value published at every tick — what a stepped ROS run records in its bag.
+"""
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+from .blocks import TARGET_TOPIC, eye_topic, muscle_topics
+
+
+def run(blocks, steps: int, dt: float) -> dict:
+    """Run ``steps`` ticks after tick 0 → {topic: [value at tick 0..steps]}."""
+    states = [b.initial_state() for b in blocks]
+    bus = {}
+    for b, s in zip(blocks, states):
+        for key, value in b.initial_outputs(s).items():
+            bus[b.outputs[key].topic] = value
+    trace = {topic: [value] for topic, value in bus.items()}
+    wiring = [[(key, port.topic) for key, port in b.inputs.items()] for b in blocks]
+    outputs = [[(key, port.topic) for key, port in b.outputs.items()] for b in blocks]
+    for _ in range(steps):
+        published = {}
+        for i, b in enumerate(blocks):
+            inputs = {key: bus[topic] for key, topic in wiring[i]}
+            states[i], out = b.step(states[i], inputs, dt)
+            for key, topic in outputs[i]:
+                published[topic] = out[key]
+        bus = published
+        for topic, value in published.items():
+            trace[topic].append(value)
+    return trace
+
+
+def columns(muscles) -> list:
+    """CSV columns: t, θ, ω, τ, θ*, then per muscle α, γ, L, L̇, F, Ia, II."""
+    cols = ["t", "theta", "omega", "torque", "target"]
+    for m in muscles:
+        cols += [f"{m}_{c}" for c in ("alpha", "gamma", "L", "L_dot", "F", "ia", "ii")]
+    return cols
+
+
+def rows(trace: dict, muscles, dt: float):
+    """Trace → one row per tick in :func:`columns` order."""
+    n = len(trace[eye_topic()])
+    for k in range(n):
+        eye = trace[eye_topic()][k]
+        row = [k * dt, eye.position, eye.velocity, eye.effort, trace[TARGET_TOPIC][k]]
+        for m in muscles:
+            t = muscle_topics(m)
+            state = trace[t["state"]][k]
+            row += [trace[t["alpha"]][k], trace[t["gamma"]][k], state.position, state.velocity,
+                    state.effort, trace[t["ia"]][k], trace[t["ii"]][k]]
+        yield row
+
+
+def write_csv(trace: dict, muscles, dt: float, path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(columns(muscles))
+        for row in rows(trace, muscles, dt):
+            w.writerow([repr(v) for v in row])
+    return path

@@ -1,0 +1,312 @@
+"""Recorder and split bag tests: real processes over real DDS, and the ROS-free bag helpers."""
+
+import json
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from mcap.reader import make_reader
+from rosbags.highlevel import AnyReader
+from rosbags.rosbag2 import Reader
+from rosbags.typesys import Stores, get_typestore
+
+from muscle_ros.bag import BagWriter, message_counts, read_bag, recover
+
+REPO = Path(__file__).resolve().parents[1]
+TOPICS = {'/test/value': 'std_msgs/msg/Float64', '/test/joint_states': 'sensor_msgs/msg/JointState'}
+
+# argv: MODE ARG LOG.  MODE burst: publish ARG messages per topic, print ACKED once all are
+# acknowledged, idle.  MODE stream: publish at ARG Hz, append "index t_ns" to LOG per message.
+PUBLISHER = r'''
+import sys, time
+import rclpy
+from rclpy.duration import Duration
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+
+mode, arg, log = sys.argv[1], float(sys.argv[2]), sys.argv[3]
+rclpy.init()
+node = rclpy.create_node('test_publisher')
+qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
+value = node.create_publisher(Float64, '/test/value', qos)
+joints = node.create_publisher(JointState, '/test/joint_states', qos)
+deadline = time.monotonic() + 10
+while value.get_subscription_count() < 1 or joints.get_subscription_count() < 1:
+    if time.monotonic() > deadline:
+        sys.exit('recorder not discovered')
+    time.sleep(0.01)
+
+def publish(i):
+    value.publish(Float64(data=float(i)))
+    joints.publish(JointState(name=['j'], position=[float(i)], velocity=[0.0],
+                              effort=[1.0] if i % 2 else []))
+
+if mode == 'burst':
+    for i in range(int(arg)):
+        publish(i)
+    acked = value.wait_for_all_acked(Duration(seconds=5)) and joints.wait_for_all_acked(
+        Duration(seconds=5))
+    print('ACKED' if acked else 'NOT ACKED', flush=True)
+    print(' '.join(sorted(node.get_node_names())), flush=True)
+    while True:
+        time.sleep(1)
+with open(log, 'w') as out:
+    start = time.monotonic()
+    i = 0
+    while True:
+        publish(i)
+        out.write(f'{i} {time.time_ns()}\n')
+        out.flush()
+        i += 1
+        time.sleep(max(0.0, start + i / arg - time.monotonic()))
+'''
+
+# A Recorder and a publisher node in one executor (the single-process layout).
+SHARED_EXECUTOR = r'''
+import json, sys, time
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Float64
+from muscle_ros.bag import message_counts
+from muscle_ros.nodes.recorder import Recorder
+
+rclpy.init()
+recorder = Recorder(sys.argv[1], {'/test/value': 'std_msgs/msg/Float64'}, split_seconds=0.05)
+node = rclpy.create_node('test_publisher')
+qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
+pub = node.create_publisher(Float64, '/test/value', qos)
+executor = SingleThreadedExecutor()
+executor.add_node(recorder)
+executor.add_node(node)
+deadline = time.monotonic() + 10
+while pub.get_subscription_count() < 1 and time.monotonic() < deadline:
+    executor.spin_once(timeout_sec=0.01)
+for i in range(300):
+    pub.publish(Float64(data=float(i)))
+    executor.spin_once(timeout_sec=0.001)
+while recorder.counts['/test/value'] < 300 and time.monotonic() < deadline:
+    executor.spin_once(timeout_sec=0.01)
+while message_counts(sys.argv[1])['/test/value'] < 300 and time.monotonic() < deadline:
+    executor.spin_once(timeout_sec=0.01)  # the idle file is closed by the recorder's timer
+listed = message_counts(sys.argv[1])
+counts = recorder.counts
+executor.shutdown()
+recorder.destroy_node()
+node.destroy_node()
+rclpy.shutdown()
+print(json.dumps({'counts': counts, 'listed_before_close': listed}))
+'''
+
+
+@pytest.fixture
+def env(ros_env):
+    """conftest's ros_env, on a DDS domain of this test's own."""
+    ros_env['ROS_DOMAIN_ID'] = str(random.randint(1, 200))
+    return ros_env
+
+
+def run_python(spawn, env, *args, stdout=subprocess.PIPE):
+    return spawn([sys.executable, *args], env=env, cwd=REPO, stdout=stdout,
+                 stderr=subprocess.PIPE, text=True)
+
+
+def start_recorder(spawn, env, bag, split_seconds):
+    topic_args = [a for name, t in TOPICS.items() for a in ('--topic', f'{name}:{t}')]
+    return run_python(spawn, env, '-m', 'muscle_ros.nodes.recorder', '--bag', str(bag),
+                      *topic_args, '--split-seconds', str(split_seconds),
+                      '--ros-args', '-r', '__node:=test_recorder')
+
+
+def mcap_counts(bag):
+    """Messages per topic, counted with the mcap reader over every listed file."""
+    meta = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    counts = dict.fromkeys(TOPICS, 0)
+    for name in meta['relative_file_paths']:
+        with (bag / name).open('rb') as stream:
+            for _, channel, _ in make_reader(stream).iter_messages():
+                counts[channel.topic] += 1
+    return counts
+
+
+def anyreader_counts(bag):
+    """Messages per topic, deserialized with rosbags' AnyReader."""
+    counts = dict.fromkeys(TOPICS, 0)
+    with AnyReader([bag]) as reader:
+        for conn, _, raw in reader.messages():
+            reader.deserialize(raw, conn.msgtype)
+            counts[conn.topic] += 1
+    return counts
+
+
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
+def test_signal_finalizes_bag(tmp_path, spawn, env, sig):
+    n_msgs = 200
+    bag = tmp_path / 'bag'
+    t_start = time.time_ns()
+    recorder = start_recorder(spawn, env, bag, split_seconds=60)
+    publisher = run_python(spawn, env, '-c', PUBLISHER, 'burst', str(n_msgs), '-')
+    assert publisher.stdout.readline().strip() == 'ACKED', publisher.stderr.read()
+    assert 'test_recorder' in publisher.stdout.readline().split()  # --ros-args applied
+    assert message_counts(bag) == dict.fromkeys(TOPICS, 0)  # the open file is not listed
+
+    t_signal = time.time_ns()
+    recorder.send_signal(sig)
+    out, err = recorder.communicate(timeout=10)
+    assert recorder.returncode == 0, err
+    expected = dict.fromkeys(TOPICS, n_msgs)
+    assert json.loads(out) == {'bag': str(bag), 'counts': expected}
+    assert message_counts(bag) == expected
+    assert anyreader_counts(bag) == expected
+    assert mcap_counts(bag) == expected
+    data = read_bag(bag)
+    assert [m.data for _, m in data['/test/value']] == list(range(n_msgs))
+    assert [len(m.effort) for _, m in data['/test/joint_states']] == [i % 2 for i in range(n_msgs)]
+    stamps = [t for topic in data.values() for t, _ in topic]
+    assert all(t_start < t < t_signal for t in stamps)  # receive wall time
+
+
+def test_sigkill_loses_at_most_one_second(tmp_path, spawn, env):
+    bag = tmp_path / 'bag'
+    log = tmp_path / 'published.txt'
+    recorder = start_recorder(spawn, env, bag, split_seconds=0.5)
+    publisher = run_python(spawn, env, '-c', PUBLISHER, 'stream', '200', str(log),
+                           stdout=subprocess.DEVNULL)
+    deadline = time.monotonic() + 10
+    while not (log.exists() and log.stat().st_size):
+        assert time.monotonic() < deadline and publisher.poll() is None, publisher.stderr.read()
+        time.sleep(0.01)
+    time.sleep(3)
+    t_kill = time.time_ns()
+    os.killpg(recorder.pid, signal.SIGKILL)
+    recorder.wait(timeout=10)
+    os.killpg(publisher.pid, signal.SIGKILL)
+    publisher.wait(timeout=10)
+
+    report = recover(bag)
+    lines = log.read_text().split('\n')[:-1]  # complete lines only
+    sent = [tuple(map(int, line.split())) for line in lines]
+    must_have = sum(1 for _, t_ns in sent if t_ns < t_kill - 1_000_000_000)
+    assert len(sent) > 400 and must_have > 300
+    assert len(report['files']) >= 4
+    data = read_bag(bag)
+    values = {'/test/value': [int(m.data) for _, m in data['/test/value']],
+              '/test/joint_states': [int(m.position[0]) for _, m in data['/test/joint_states']]}
+    for recorded in values.values():  # in order, no gap, nothing older than 1 s lost
+        assert recorded == list(range(len(recorded)))
+        assert len(recorded) >= must_have
+    counts = message_counts(bag)
+    assert counts == report['counts'] == {topic: len(v) for topic, v in values.items()}
+    assert anyreader_counts(bag) == mcap_counts(bag) == counts
+
+
+def test_recorder_in_shared_executor(tmp_path, spawn, env):
+    bag = tmp_path / 'bag'
+    proc = run_python(spawn, env, '-c', SHARED_EXECUTOR, str(bag))
+    out, err = proc.communicate(timeout=20)
+    assert proc.returncode == 0, err
+    assert json.loads(out) == {'counts': {'/test/value': 300},
+                               'listed_before_close': {'/test/value': 300}}
+    assert len(yaml.safe_load((bag / 'metadata.yaml').read_text())
+               ['rosbag2_bagfile_information']['files']) >= 1
+    assert [m.data for _, m in read_bag(bag)['/test/value']] == list(range(300))
+
+
+def write_split_bag(bag, n_msgs=300, split_seconds=0.02):
+    """A bag of n_msgs Float64 and JointState messages over several files, via BagWriter."""
+    store = get_typestore(Stores.ROS2_JAZZY)
+    Float64 = store.types['std_msgs/msg/Float64']
+    JointState = store.types['sensor_msgs/msg/JointState']
+    Header = store.types['std_msgs/msg/Header']
+    Time = store.types['builtin_interfaces/msg/Time']
+    with BagWriter(bag, TOPICS, split_seconds=split_seconds) as writer:
+        for i in range(n_msgs):
+            t_ns = time.time_ns()
+            writer.write('/test/value', store.serialize_cdr(Float64(float(i)), Float64.__msgtype__),
+                         t_ns)
+            js = JointState(Header(Time(i, 0), ''), ['j'], np.array([float(i)]), np.array([]),
+                            np.array([]))
+            writer.write('/test/joint_states', store.serialize_cdr(js, JointState.__msgtype__),
+                         t_ns)
+            time.sleep(0.0005)
+    return writer
+
+
+def test_multi_file_bag_reads_back_in_order(tmp_path):
+    bag = tmp_path / 'bag'
+    writer = write_split_bag(bag)
+    meta = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert meta['version'] == 9
+    assert len(writer.files) >= 3
+    assert meta['relative_file_paths'] == writer.files == [f'bag_{i}.mcap' for i in
+                                                           range(len(writer.files))]
+    assert [f['message_count'] for f in meta['files']] == [
+        sum(mcap_counts_of(bag / name).values()) for name in writer.files]
+    expected = dict.fromkeys(TOPICS, 300)
+    assert writer.counts == message_counts(bag) == anyreader_counts(bag) == mcap_counts(bag) \
+        == expected
+    with Reader(bag) as reader:
+        stamps = [t for _, t, _ in reader.messages()]
+        assert reader.message_count == 600
+    assert stamps == sorted(stamps)
+    data = read_bag(bag)
+    assert [m.data for _, m in data['/test/value']] == list(range(300))
+    assert [m.header.stamp.sec for _, m in data['/test/joint_states']] == list(range(300))
+    assert read_bag(bag, topics=['/test/value']).keys() == {'/test/value'}
+
+    before = (bag / 'metadata.yaml').read_text()
+    assert recover(bag) == {'bag': str(bag), 'files': writer.files, 'salvaged': {}, 'dropped': [],
+                            'counts': expected}
+    assert yaml.safe_load(before) == yaml.safe_load((bag / 'metadata.yaml').read_text())
+
+
+def test_empty_bag_opens(tmp_path):
+    bag = tmp_path / 'bag'
+    with BagWriter(bag, TOPICS) as writer:
+        assert message_counts(bag) == dict.fromkeys(TOPICS, 0)  # no file yet
+    assert writer.files == ['bag_0.mcap']
+    assert anyreader_counts(bag) == mcap_counts(bag) == message_counts(bag) == \
+        dict.fromkeys(TOPICS, 0)
+    assert read_bag(bag) == {topic: [] for topic in TOPICS}
+
+
+def mcap_counts_of(path):
+    with path.open('rb') as stream:
+        return make_reader(stream).get_summary().statistics.channel_message_counts
+
+
+def test_recover_salvages_truncated_and_drops_unreadable(tmp_path):
+    bag = tmp_path / 'bag'
+    files = write_split_bag(bag, split_seconds=0.05).files
+    last, second_last = bag / files[-1], bag / files[-2]
+    kept = sum(message_counts(bag).values()) - sum(mcap_counts_of(last).values())
+    salvageable = sum(mcap_counts_of(second_last).values())
+    # Killed while closing: the data section is whole; DataEnd, summary and footer are cut.
+    raw = second_last.read_bytes()
+    summary_start = int.from_bytes(raw[-37 + 9:-37 + 17], 'little')  # from the footer record
+    second_last.write_bytes(raw[:summary_start - 13])  # DataEnd: opcode, length, crc
+    # Killed while writing: header only.
+    last.write_bytes(last.read_bytes()[:30])
+    (bag / 'metadata.yaml').unlink()
+
+    report = recover(bag)
+    assert report['salvaged'] == {files[-2]: salvageable}
+    assert report['dropped'] == [files[-1]]
+    assert report['files'] == files[:-1]
+    assert not last.exists()
+    assert sum(message_counts(bag).values()) == kept
+    assert sum(anyreader_counts(bag).values()) == sum(mcap_counts(bag).values()) == kept
+    values = [m.data for _, m in read_bag(bag)['/test/value']]
+    assert values == list(range(len(values)))
+
+
+if __name__ == '__main__':
+    sys.exit(pytest.main([__file__, '-q']))
