@@ -103,13 +103,16 @@ def _parse_args(argv: list[str]) -> argparse.Namespace:
     return parser.parse_args(argv)
 
 
-def _drain(executor: SingleThreadedExecutor, recorder: Recorder, budget: float = 0.5) -> None:
-    """Take what was delivered: spin until 3 spins in a row record nothing (<= `budget` s)."""
+def _drain(executor: SingleThreadedExecutor, recorder: Recorder, budget: float = 10.0) -> None:
+    """Take what is still in flight: spin until 0.2 s pass with nothing new (<= `budget` s).
+
+    The bring-up stops the recorder while the publishers still live, so a recorder that
+    lags behind catches up here (a publisher's unacknowledged samples die with it)."""
     deadline = time.monotonic() + budget
     idle = 0
-    while idle < 3 and time.monotonic() < deadline:
+    while idle < 4 and time.monotonic() < deadline:
         before = sum(recorder.counts.values())
-        executor.spin_once(timeout_sec=0.01)
+        executor.spin_once(timeout_sec=0.05)
         idle = idle + 1 if sum(recorder.counts.values()) == before else 0
 
 

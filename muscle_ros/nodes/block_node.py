@@ -1,0 +1,139 @@
+"""BlockNode: the thin rclpy adapter that runs one block of :mod:`muscle_ros.graph`.
+
+* **stepped** — tick k is due when /clock delivers its k-th message; it runs once the
+  messages of tick k − 1 have arrived on every input (one FIFO per input: each topic
+  carries exactly one message per tick, reliable and in order). Outputs are stamped with
+  sim time k·dt. The conductor releases tick k + 1 when it has heard every output of
+  tick k, so the run equals the offline simulator's to the bit.
+* **realtime** — the first /clock message (the conductor's start signal) starts a
+  wall-clock timer at the configured rate that steps the block on the latest value of
+  every input (zero-order hold); before every input has arrived it republishes its
+  initial outputs. Stamps are wall time.
+
+QoS: reliable; keep-all in stepped mode (nothing may be lost), keep-last 10 in realtime
+mode (a late message is superseded; drops are counted by the recorder's totals).
+"""
+from __future__ import annotations
+
+from collections import deque
+
+from builtin_interfaces.msg import Time
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+
+from ..graph.blocks import JOINT, JointSample
+
+STEPPED_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
+REALTIME_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                          reliability=ReliabilityPolicy.RELIABLE)
+CLOCK_TOPIC = "/clock"
+
+
+def qos_for(mode: str) -> QoSProfile:
+    return STEPPED_QOS if mode == "stepped" else REALTIME_QOS
+
+
+def message_type(kind: str):
+    return JointState if kind == JOINT else Float64
+
+
+def joint_name(topic: str) -> str:
+    """JointState joint name of a port: the topic's namespace (``/eye/...`` → ``eye``)."""
+    return topic.strip("/").split("/")[0]
+
+
+def to_message(kind: str, value, topic: str, stamp):
+    if kind != JOINT:
+        return Float64(data=value)
+    msg = JointState()
+    msg.header.stamp = stamp
+    msg.name = [joint_name(topic)]
+    msg.position, msg.velocity, msg.effort = [value.position], [value.velocity], [value.effort]
+    return msg
+
+
+def from_message(kind: str, msg):
+    """Float64 → float; JointState → JointSample (None if a field is missing)."""
+    if kind != JOINT:
+        return msg.data
+    if not (msg.position and msg.velocity and msg.effort):
+        return None
+    return JointSample(msg.position[0], msg.velocity[0], msg.effort[0])
+
+
+def sim_stamp(tick: int, dt: float) -> Time:
+    ns = round(tick * dt * 1e9)
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+class BlockNode(Node):
+    """Ports of a block as topics; steps as described in the module doc.
+
+    Two-phase: construct (a plain node, so that subclasses can declare parameters), then
+    :meth:`attach` the block built from them.
+    """
+
+    def attach(self, block, mode: str, dt: float) -> "BlockNode":
+        self.block, self.mode, self.dt = block, mode, dt
+        self.state = block.initial_state()
+        self.tick = 0
+        self.malformed = 0
+        qos = qos_for(mode)
+        self._pubs = {key: (port, self.create_publisher(message_type(port.kind), port.topic, qos))
+                      for key, port in block.outputs.items()}
+        self._inbox = {key: deque() for key in block.inputs}
+        self._latest = {}
+        for key, port in block.inputs.items():
+            self.create_subscription(message_type(port.kind), port.topic,
+                                     lambda msg, key=key, kind=port.kind: self._on_input(key, kind, msg),
+                                     qos)
+        self._ticks_due = 0
+        self._clock_sub = self.create_subscription(Clock, CLOCK_TOPIC, self._on_clock, STEPPED_QOS)
+        return self
+
+    def _on_input(self, key, kind, msg):
+        value = from_message(kind, msg)
+        if value is None:                                # malformed JointState: counted
+            self.malformed += 1
+            if self.mode == "stepped":                   # keep the tick count: hold the last
+                value = self._inbox[key][-1] if self._inbox[key] else self._latest.get(key)
+            if value is None:
+                return
+        self._latest[key] = value
+        if self.mode == "stepped":
+            self._inbox[key].append(value)
+            self._advance()
+
+    def _on_clock(self, msg):
+        if self.mode == "realtime":                      # start signal: run on the wall clock
+            self.destroy_subscription(self._clock_sub)
+            self.create_timer(self.dt, self._on_timer)
+            return
+        self._ticks_due += 1
+        self._advance()
+
+    def _advance(self):
+        while self._ticks_due and (self.tick == 0 or all(self._inbox.values())):
+            if self.tick == 0:
+                outputs = self.block.initial_outputs(self.state)
+            else:
+                inputs = {key: queue.popleft() for key, queue in self._inbox.items()}
+                self.state, outputs = self.block.step(self.state, inputs, self.dt)
+            self._publish(outputs, sim_stamp(self.tick, self.dt))
+            self.tick += 1
+            self._ticks_due -= 1
+
+    def _on_timer(self):
+        if self.tick and len(self._latest) == len(self._inbox):
+            self.state, outputs = self.block.step(self.state, dict(self._latest), self.dt)
+        else:
+            outputs = self.block.initial_outputs(self.state)
+        self._publish(outputs, self.get_clock().now().to_msg())
+        self.tick += 1
+
+    def _publish(self, outputs, stamp):
+        for key, (port, pub) in self._pubs.items():
+            pub.publish(to_message(port.kind, outputs[key], port.topic, stamp))

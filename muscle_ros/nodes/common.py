@@ -1,0 +1,65 @@
+"""What every executable shares: the config parameters and a signal-safe spin loop."""
+from __future__ import annotations
+
+import signal
+import sys
+from pathlib import Path
+
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
+
+from ..graph.schema import ConfigError, load, validate
+
+
+def default_config() -> str:
+    """The installed config/oculomotor.yaml (ament share dir), else the source tree's."""
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        path = Path(get_package_share_directory("muscle_ros")) / "config" / "oculomotor.yaml"
+        if path.exists():
+            return str(path)
+    except (ImportError, LookupError, ValueError):
+        pass
+    return str(Path(__file__).resolve().parents[2] / "config" / "oculomotor.yaml")
+
+
+def declare_config(node):
+    """Declare ``config`` (YAML path), ``mode`` and ``rate_hz``; → validated Config.
+
+    ``mode`` and ``rate_hz`` override the file's ``run`` section (typed: a string and a
+    double), so the node needs nothing else to build its block.
+    """
+    path = node.declare_parameter("config", default_config()).value
+    config = load(path)
+    mode = node.declare_parameter("mode", config.run["mode"]).value
+    rate = node.declare_parameter("rate_hz", config.run["rate_hz"]).value
+    data = config.as_dict()
+    data["run"].update(mode=mode, rate_hz=float(rate))
+    return validate(data, path)
+
+
+def spin(make_nodes, argv=None) -> int:
+    """rclpy.init with our own SIGINT/SIGTERM handling; spin ``make_nodes()`` until a
+    signal; destroy nodes and shut down in ``finally``. Exit code 2 on a ConfigError."""
+    rclpy.init(args=sys.argv if argv is None else argv,
+               signal_handler_options=SignalHandlerOptions.NO)
+    stop = []
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.append(True))
+    nodes = []
+    try:
+        nodes = make_nodes()
+        executor = SingleThreadedExecutor()
+        for node in nodes:
+            executor.add_node(node)
+        while not stop and rclpy.ok() and not any(getattr(n, "finished", False) for n in nodes):
+            executor.spin_once(timeout_sec=0.05)
+        return 0
+    except ConfigError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    finally:
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown()
