@@ -124,8 +124,7 @@ def commands(config, config_path: Path, record: Path | None) -> dict:
         topics = {p.topic: ("sensor_msgs/msg/JointState" if p.kind == "joint"
                             else "std_msgs/msg/Float64")
                   for b in all_blocks(config) for p in b.outputs.values()}
-        if config.run["mode"] == "stepped":
-            topics["/clock"] = "rosgraph_msgs/msg/Clock"
+        topics["/clock"] = "rosgraph_msgs/msg/Clock"     # ticks, or the realtime start
         argv = [sys.executable, "-m", "muscle_ros.nodes.recorder", "--bag", str(record),
                 "--split-seconds", repr(config.run["split_s"])]
         for topic, msgtype in topics.items():

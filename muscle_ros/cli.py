@@ -1,0 +1,136 @@
+"""`muscle-ros`: one command line for the package.
+
+    muscle-ros up CONFIG [--mode realtime|stepped] [--duration S] [--record DIR]
+                         [--controller EXECUTABLE|none] [--layout processes|single]
+    muscle-ros simulate CONFIG --duration S --out FILE.csv     offline, same step code
+    muscle-ros plot BAG_OR_CSV --out PNG
+    muscle-ros identify [--out JSON]      re-identify the control model (ships the JSON)
+    muscle-ros figures --out DIR          the paper's figures from the models
+    muscle-ros bench [--quick] [--json FILE]
+    muscle-ros bag recover DIR            make a crashed recording readable
+    muscle-ros config [CONFIG] [--table]  validate a file, or print the parameter table
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+
+def _up(args):
+    from .bringup import up
+    return up(args.config, args.mode, args.duration, args.record, args.controller,
+              args.layout, args.rate)
+
+
+def _simulate(args):
+    from .bringup import resolve
+    from .graph.build import all_blocks
+    from .graph.schema import ConfigError
+    from .graph.simulate import run, write_csv
+    try:
+        config = resolve(args.config, duration=args.duration, rate=args.rate)
+    except ConfigError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    trace = run(all_blocks(config), config.steps, config.dt)
+    path = write_csv(trace, [m["name"] for m in config.muscles], config.dt, args.out)
+    print(f"wrote {path} ({config.steps + 1} rows)")
+    return 0
+
+
+def _plot(args):
+    from .tools.plot import plot
+    print(f"wrote {plot(args.input, args.out)}")
+    return 0
+
+
+def _identify(args):
+    from pathlib import Path
+    from .models.identify import default_output, write_identified
+    out = Path(args.out) if args.out else default_output()
+    report = write_identified(out)
+    print(json.dumps(report, indent=1))
+    print(f"wrote {out}")
+    return 0
+
+
+def _figures(args):
+    from .tools.figures import main as figures_main
+    return figures_main(["--out", args.out]) or 0
+
+
+def _bench(args):
+    from .tools.bench import main as bench_main
+    argv = (["--quick"] if args.quick else []) + (["--json", args.json] if args.json else [])
+    return bench_main(argv) or 0
+
+
+def _bag(args):
+    from .bag import recover
+    print(json.dumps(recover(args.dir), indent=1))
+    return 0
+
+
+def _config(args):
+    from .graph.schema import ConfigError, load, parameter_table
+    if args.table:
+        print(parameter_table())
+        return 0
+    try:
+        config = load(args.config)
+    except ConfigError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    print(json.dumps(config.as_dict(), indent=1))
+    return 0
+
+
+def parser() -> argparse.ArgumentParser:
+    from .bringup import add_arguments
+    p = argparse.ArgumentParser(prog="muscle-ros", description=__doc__.splitlines()[0],
+                                formatter_class=argparse.RawDescriptionHelpFormatter,
+                                epilog=__doc__.split("\n", 2)[2])
+    sub = p.add_subparsers(dest="command", required=True)
+    up = sub.add_parser("up", help="bring the node graph up from YAML")
+    add_arguments(up)
+    up.set_defaults(run=_up)
+    sim = sub.add_parser("simulate", help="offline closed loop, same step code → CSV")
+    sim.add_argument("config")
+    sim.add_argument("--duration", type=float, metavar="S")
+    sim.add_argument("--rate", type=float, metavar="HZ")
+    sim.add_argument("--out", required=True, metavar="FILE.csv")
+    sim.set_defaults(run=_simulate)
+    pl = sub.add_parser("plot", help="plot a bag or a simulate CSV")
+    pl.add_argument("input", metavar="BAG_OR_CSV")
+    pl.add_argument("--out", required=True, metavar="PNG")
+    pl.set_defaults(run=_plot)
+    ident = sub.add_parser("identify", help="re-identify the control model coefficients")
+    ident.add_argument("--out", metavar="JSON", help="default: the JSON the package ships")
+    ident.set_defaults(run=_identify)
+    fig = sub.add_parser("figures", help="render the paper's figures")
+    fig.add_argument("--out", required=True, metavar="DIR")
+    fig.set_defaults(run=_figures)
+    bench = sub.add_parser("bench", help="benchmark models, offline, realtime and stepped")
+    bench.add_argument("--quick", action="store_true")
+    bench.add_argument("--json", metavar="FILE")
+    bench.set_defaults(run=_bench)
+    bag = sub.add_parser("bag", help="bag utilities")
+    bag_sub = bag.add_subparsers(dest="bag_command", required=True)
+    rec = bag_sub.add_parser("recover", help="make a crashed recording readable")
+    rec.add_argument("dir")
+    rec.set_defaults(run=_bag)
+    cfg = sub.add_parser("config", help="validate a config file or print the parameter table")
+    cfg.add_argument("config", nargs="?")
+    cfg.add_argument("--table", action="store_true")
+    cfg.set_defaults(run=_config)
+    return p
+
+
+def main(argv=None):
+    args = parser().parse_args(argv)
+    raise SystemExit(args.run(args))
+
+
+if __name__ == "__main__":
+    main()

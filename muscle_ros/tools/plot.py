@@ -1,0 +1,80 @@
+"""`muscle-ros plot BAG_OR_CSV --out PNG`: the saccade run at a glance.
+
+Reads a rosbag2 directory recorded by the bring-up (via :func:`muscle_ros.bag.read_bag`)
+or a CSV written by ``muscle-ros simulate`` and draws θ and θ*, the α commands, the
+muscle forces and the spindle rates against time.
+"""
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import numpy as np
+
+from ..graph.blocks import TARGET_TOPIC, eye_topic
+
+
+def _series_from_csv(path: Path) -> dict:
+    with open(path) as fh:
+        rows = list(csv.DictReader(fh))
+    return {key: np.array([float(r[key]) for r in rows]) for key in rows[0]}
+
+
+def _series_from_bag(path: Path) -> dict:
+    from ..bag import read_bag
+    messages = read_bag(path)
+    eye = messages[eye_topic()]
+    t_of = lambda msg: msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec  # noqa: E731
+    series = {"t": np.array([t_of(m) for _, m in eye]),
+              "theta": np.array([m.position[0] for _, m in eye])}
+    series["target"] = np.array([m.data for _, m in messages.get(TARGET_TOPIC, [])])
+    for topic, msgs in messages.items():
+        parts = topic.strip("/").split("/")
+        if len(parts) != 2 or parts[0] in ("eye", "cns"):
+            continue
+        name, leaf = parts
+        if leaf == "state":
+            series[f"{name}_F"] = np.array([m.effort[0] for _, m in msgs])
+        elif leaf in ("alpha", "spindle_ia", "spindle_ii"):
+            key = {"alpha": "alpha", "spindle_ia": "ia", "spindle_ii": "ii"}[leaf]
+            series[f"{name}_{key}"] = np.array([m.data for _, m in msgs])
+    return series
+
+
+def load_series(path) -> dict:
+    path = Path(path)
+    return _series_from_bag(path) if path.is_dir() else _series_from_csv(path)
+
+
+def plot(path, out) -> Path:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    s = load_series(path)
+    t = s["t"]
+    muscles = sorted({k.rsplit("_", 1)[0] for k in s if k.endswith("_alpha")})
+    fig, axes = plt.subplots(4, 1, figsize=(8, 9), sharex=True)
+    n = len(t)
+    axes[0].plot(t, s["theta"], label="θ (eye)")
+    if len(s["target"]):
+        axes[0].step(t, s["target"][:n], where="post", ls="--", label="θ* (target)")
+    axes[0].set_ylabel("angle [rad]")
+    for m in muscles:
+        axes[1].plot(t, s[f"{m}_alpha"][:n], label=m)
+        axes[2].plot(t, s[f"{m}_F"][:n], label=m)
+        axes[3].plot(t, s[f"{m}_ia"][:n], label=f"{m} Ia")
+        axes[3].plot(t, s[f"{m}_ii"][:n], ls="--", label=f"{m} II")
+    axes[1].set_ylabel("α [pps]")
+    axes[2].set_ylabel("F [F/F_o]\n(spring force)")
+    axes[3].set_ylabel("spindle [pps]")
+    axes[3].set_xlabel("time [s]")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="upper right")
+    axes[0].set_title(f"muscle_ros saccades: {Path(path).name}")
+    fig.tight_layout()
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=90)
+    plt.close(fig)
+    return out
