@@ -27,9 +27,6 @@ DEMO_CONFIG   ?= config/oculomotor.yaml
 DEMO_BAG      ?= out/demo_bag
 DEMO_PNG      ?= out/demo.png
 DEMO_MODE     ?= stepped
-# Run length in s; empty: the config's run.duration_s (or duration_s /
-# duration at the top level or under sim/simulation), else 10.
-DEMO_DURATION ?=
 FIGURES_DIR   ?= docs/figures
 BENCH_JSON    ?= out/bench.json
 BENCH_QUICK_JSON ?= out/bench-quick.json
@@ -86,8 +83,7 @@ test: setup ## run the test suite (not the slow ones); ROS_DOMAIN_ID is random u
 demo: setup ## run the oculomotor demo in stepped mode, record a bag, plot it
 	@mkdir -p $(dir $(DEMO_BAG)) $(dir $(DEMO_PNG))
 	rm -rf $(DEMO_BAG)
-	dur="$(DEMO_DURATION)"; [ -n "$$dur" ] || dur=$$($(VPY) -c "$$DEMO_DURATION_PY" $(DEMO_CONFIG)); \
-	$(CLI) up $(DEMO_CONFIG) --mode $(DEMO_MODE) --duration "$$dur" --record $(DEMO_BAG)
+	$(CLI) up $(DEMO_CONFIG) --mode $(DEMO_MODE) --record $(DEMO_BAG)
 	$(CLI) plot $(DEMO_BAG) --out $(DEMO_PNG)
 	@echo "==> wrote $(DEMO_BAG) and $(DEMO_PNG)"
 
@@ -182,18 +178,6 @@ if (share / 'config').is_dir():
 endef
 export REGISTER_PY
 
-define DEMO_DURATION_PY
-import sys, yaml
-cfg = yaml.safe_load(open(sys.argv[1])) or {}
-found = None
-for sect in (cfg, *(cfg.get(k) for k in ('run', 'sim', 'simulation'))):
-    if isinstance(sect, dict):
-        for key in ('duration_s', 'duration'):
-            if found is None and sect.get(key) is not None:
-                found = sect[key]
-print(found if found is not None else 10)
-endef
-export DEMO_DURATION_PY
 
 # After colcon: every console script must be in install/muscle_ros/lib/muscle_ros,
 # executable, with a shebang whose interpreter exists, and the ament index

@@ -59,11 +59,12 @@ def plot(path, out) -> Path:
     if len(s["target"]):
         axes[0].step(t, s["target"][:n], where="post", ls="--", label="θ* (target)")
     axes[0].set_ylabel("angle [rad]")
-    for m in muscles:
-        axes[1].plot(t, s[f"{m}_alpha"][:n], label=m)
-        axes[2].plot(t, s[f"{m}_F"][:n], label=m)
-        axes[3].plot(t, s[f"{m}_ia"][:n], label=f"{m} Ia")
-        axes[3].plot(t, s[f"{m}_ii"][:n], ls="--", label=f"{m} II")
+    for i, m in enumerate(muscles):
+        colour = f"C{i + 2}"
+        axes[1].plot(t, s[f"{m}_alpha"][:n], color=colour, label=m)
+        axes[2].plot(t, s[f"{m}_F"][:n], color=colour, label=m)
+        axes[3].plot(t, s[f"{m}_ia"][:n], color=colour, label=f"{m} Ia")
+        axes[3].plot(t, s[f"{m}_ii"][:n], color=colour, ls="--", label=f"{m} II")
     axes[1].set_ylabel("α [pps]")
     axes[2].set_ylabel("F [F/F_o]\n(spring force)")
     axes[3].set_ylabel("spindle [pps]")
