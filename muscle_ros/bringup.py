@@ -91,35 +91,36 @@ def _node(module: str, name: str | None, config_path: Path, **params) -> list:
     return argv
 
 
-def controller_command(controller: str, config_path: Path) -> list:
+def controller_command(controller: str, config_path: Path, params: dict) -> list:
     """argv of the CNS slot: ``cns`` (ours), a path or an executable on PATH."""
     if controller == "cns":
-        return _node("cns", "cns", config_path)
+        return _node("cns", "cns", config_path, **params)
     exe = controller if os.sep in controller else shutil.which(controller)
     if not exe or not os.access(exe, os.X_OK):
         raise ConfigError(f"run.controller: no executable {controller!r} (a path, a name on "
                           f"PATH, `cns` or `none`)")
-    return [exe, "--ros-args", "-r", "__node:=cns", "-p", f"config:={config_path}"]
+    argv = [exe, "--ros-args", "-r", "__node:=cns", "-p", f"config:={config_path}"]
+    return argv + [arg for key, value in params.items() for arg in ("-p", f"{key}:={value}")]
 
 
 def commands(config, config_path: Path, record: Path | None) -> dict:
     """name → argv of every child process, conductor first."""
     children = {}
-    conductor_params = {"expect_recorder": str(record is not None).lower()}
+    params = {"expect_recorder": str(record is not None).lower()}   # nodes wait for its match
     controller = config.run["controller"]
     if config.run["layout"] == "single":
-        children["graph"] = _node("graph", None, config_path, **conductor_params)
+        children["graph"] = _node("graph", None, config_path, **params)
         if controller not in ("cns", "none"):
-            children["cns"] = controller_command(controller, config_path)
+            children["cns"] = controller_command(controller, config_path, params)
     else:
-        children["conductor"] = _node("conductor", None, config_path, **conductor_params)
+        children["conductor"] = _node("conductor", None, config_path, **params)
         if controller != "none":
-            children["cns"] = controller_command(controller, config_path)
+            children["cns"] = controller_command(controller, config_path, params)
         for m in config.muscles:
-            children[m["name"]] = _node("muscle", m["name"], config_path, muscle=m["name"])
+            children[m["name"]] = _node("muscle", m["name"], config_path, muscle=m["name"], **params)
             children[f"{m['name']}_spindle"] = _node("spindle", f"{m['name']}_spindle",
-                                                     config_path, muscle=m["name"])
-        children["eye"] = _node("eye", "eye", config_path)
+                                                     config_path, muscle=m["name"], **params)
+        children["eye"] = _node("eye", "eye", config_path, **params)
     if record is not None:
         topics = {p.topic: ("sensor_msgs/msg/JointState" if p.kind == "joint"
                             else "std_msgs/msg/Float64")

@@ -57,6 +57,17 @@ def all_blocks(config: Config) -> list:
     return [cns_block(config)] + plant_blocks(config)
 
 
+def subscriber_counts(config: Config, recorder: bool) -> dict:
+    """Subscriptions each output topic has in the full graph: its consumers, the
+    conductor (the barrier hears every output) and, when recording, the recorder."""
+    blocks = all_blocks(config)
+    counts = {p.topic: 1 + int(recorder) for b in blocks for p in b.outputs.values()}
+    for b in blocks:
+        for port in b.inputs.values():
+            counts[port.topic] += 1
+    return counts
+
+
 def _muscle(config: Config, name: str) -> dict:
     for m in config.muscles:
         if m["name"] == name:

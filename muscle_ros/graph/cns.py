@@ -12,16 +12,16 @@ with p̲ while the (1 − ξ)K_L(s − L̄) term has appeared, so its rate steps
 ≈ K_L(s − L̄) and relaxes over ≈ 1/p̲) and is ignored. With no muscle kept for
 ``reacquire_s`` the estimate restarts from the least-spread mode hypothesis (all hold,
 or the muscles of one direction lengthening). θ̂ is low-passed
-(``estimate_time_constant_s``), and a PI law on e = θ* − θ̂ drives agonists and antagonists differentially around a co-contraction level:
+(``estimate_time_constant_s``), and a PI law on e = θ* − θ̂ drives agonists and
+antagonists differentially around a co-contraction level:
 
     u = kp·e + ki·∫e dt,     α_i = clip(α_c + d_i·u, 0, α_max),     γ_i = γ.
 
 α_max defaults to 90 pps: the rest length L0(α) is shortest near 92 pps and grows again
 towards 120 pps (Table 3 and the identified fit alike), so a stronger drive pulls less
 (at 120 pps the reachable angle drops from 0.09 to 0.04 rad). The integral is frozen while
-every command is clipped (anti-windup). The decoder ignores the
-small velocity terms K_L̇ L̇ and, for ≈ 1/p̲ after a movement stops, the decaying filter
-state of the muscle that was lengthening; at fixation the estimate is exact.
+every command is clipped (anti-windup). The decoder ignores the small velocity terms
+K_L̇ L̇; at fixation the estimate is exact. Tuning and measurements: docs/control.md.
 """
 from __future__ import annotations
 
@@ -43,9 +43,10 @@ class CnsState(NamedTuple):
 class CnsBlock:
     """PI saccade controller on the spindle-reconstructed angle (module doc)."""
 
-    def __init__(self, muscles, co_contraction=60.0, alpha_max=90.0, kp=4000.0, ki=200.0, gamma=0.0,
-                 estimate_time_constant_s=0.02, gate_rad=0.005, reacquire_s=0.5, radius=1.0, optimal_length_mm=40.0,
-                 reference_length=0.3, initial_angle=0.0, spindle_ii=SpindleIIParams()):
+    def __init__(self, muscles, co_contraction=60.0, alpha_max=90.0, kp=4000.0, ki=200.0,
+                 gamma=0.0, estimate_time_constant_s=0.1, gate_rad=0.001, reacquire_s=0.5,
+                 radius=1.0, optimal_length_mm=40.0, reference_length=0.3, initial_angle=0.0,
+                 spindle_ii=SpindleIIParams()):
         self.name = "cns"
         self.muscles = [m["name"] for m in muscles]
         self.inputs = {"target": Port(TARGET_TOPIC, SCALAR)}

@@ -102,9 +102,9 @@ CNS = {
     "kp": Field(float, 4000.0, "pps/rad", "proportional gain on θ* − θ̂", non_negative, ">= 0"),
     "ki": Field(float, 200.0, "pps/(rad·s)", "integral gain", non_negative, ">= 0"),
     "gamma": Field(float, 0.0, "pps", "γ_d drive sent to every spindle", non_negative, ">= 0"),
-    "estimate_time_constant_s": Field(float, 0.02, "s", "low-pass of the spindle-based θ̂",
+    "estimate_time_constant_s": Field(float, 0.1, "s", "low-pass of the spindle-based θ̂",
                                       positive, "> 0"),
-    "gate_rad": Field(float, 0.005, "rad", "a muscle's decoded angle farther than this from "
+    "gate_rad": Field(float, 0.001, "rad", "a muscle's decoded angle farther than this from "
                       "the last estimate is a mode transient and ignored", positive, "> 0"),
     "reacquire_s": Field(float, 0.5, "s", "with no muscle inside the gate for this long, "
                          "re-decode from scratch", positive, "> 0"),

@@ -1,7 +1,9 @@
 """BlockNode: the thin rclpy adapter that runs one block of :mod:`muscle_ros.graph`.
 
-* **stepped** — tick k is due when /clock delivers its k-th message; it runs once the
-  messages of tick k − 1 have arrived on every input (one FIFO per input: each topic
+* **stepped** — tick 0 (the initial outputs) is published once every publisher has
+  matched all the subscriptions the graph has for its topic (a sample written before a
+  reader matched would be lost to it); tick k is due when /clock delivers its k-th
+  message, and runs once the messages of tick k − 1 have arrived on every input (one FIFO per input: each topic
   carries exactly one message per tick, reliable and in order). Outputs are stamped with
   sim time k·dt. The conductor releases tick k + 1 when it has heard every output of
   tick k, so the run equals the offline simulator's to the bit.
@@ -25,6 +27,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
 from ..graph.blocks import JOINT, JointSample
+from ..graph.build import subscriber_counts
 
 STEPPED_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
 REALTIME_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
@@ -76,14 +79,20 @@ class BlockNode(Node):
     :meth:`attach` the block built from them.
     """
 
-    def attach(self, block, mode: str, dt: float) -> "BlockNode":
+    def attach(self, block, config) -> "BlockNode":
+        """Wire ``block`` with the timing of ``config`` (a validated Config)."""
+        mode, dt = config.run["mode"], config.dt
         self.block, self.mode, self.dt = block, mode, dt
+        if not self.has_parameter("expect_recorder"):
+            self.declare_parameter("expect_recorder", False)
+        expected = subscriber_counts(config, self.get_parameter("expect_recorder").value)
         self.state = block.initial_state()
         self.tick = 0
         self.malformed = 0
         qos = qos_for(mode)
         self._pubs = {key: (port, self.create_publisher(message_type(port.kind), port.topic, qos))
                       for key, port in block.outputs.items()}
+        self._unmatched = [(pub, expected.get(port.topic, 0)) for port, pub in self._pubs.values()]
         self._inbox = {key: deque() for key in block.inputs}
         self._latest = {}
         for key, port in block.inputs.items():
@@ -92,7 +101,16 @@ class BlockNode(Node):
                                      qos)
         self._ticks_due = 0
         self._clock_sub = self.create_subscription(Clock, CLOCK_TOPIC, self._on_clock, STEPPED_QOS)
+        if mode == "stepped":
+            self._match_timer = self.create_timer(0.01, self._advance)
         return self
+
+    def _matched(self) -> bool:
+        """Every publisher has matched all the subscriptions its topic has in the graph."""
+        self._unmatched = [(pub, n) for pub, n in self._unmatched if pub.get_subscription_count() < n]
+        if not self._unmatched:
+            self.destroy_timer(self._match_timer)
+        return not self._unmatched
 
     def _on_input(self, key, kind, msg):
         value = from_message(kind, msg)
@@ -116,6 +134,8 @@ class BlockNode(Node):
         self._advance()
 
     def _advance(self):
+        if self.tick == 0 and self._unmatched and not self._matched():
+            return
         while self._ticks_due and (self.tick == 0 or all(self._inbox.values())):
             if self.tick == 0:
                 outputs = self.block.initial_outputs(self.state)

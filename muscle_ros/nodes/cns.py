@@ -11,7 +11,7 @@ class CnsNode(BlockNode):
     def __init__(self):
         super().__init__("cns")
         config = declare_config(self)
-        self.attach(cns_block(config), config.run["mode"], config.dt)
+        self.attach(cns_block(config), config)
 
 
 def main(argv=None):

@@ -20,7 +20,7 @@ import time
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
-from ..graph.build import all_blocks, target_block
+from ..graph.build import all_blocks, subscriber_counts, target_block
 from .block_node import CLOCK_TOPIC, STEPPED_QOS, BlockNode, message_type, qos_for, sim_stamp
 from .common import declare_config, spin
 
@@ -28,7 +28,7 @@ from .common import declare_config, spin
 class TargetNode(BlockNode):
     def __init__(self, config):
         super().__init__("target")
-        self.attach(target_block(config), config.run["mode"], config.dt)
+        self.attach(target_block(config), config)
 
 
 class Conductor(Node):
@@ -39,10 +39,7 @@ class Conductor(Node):
         self.mode, self.dt, self.steps = config.run["mode"], config.dt, config.steps
         blocks = all_blocks(config)
         self.topics = {p.topic: p.kind for b in blocks for p in b.outputs.values()}
-        self.expected_subscribers = {t: 1 + int(expect_recorder) for t in self.topics}
-        for b in blocks:
-            for port in b.inputs.values():
-                self.expected_subscribers[port.topic] += 1
+        self.expected_subscribers = subscriber_counts(config, expect_recorder)
         self.clock_subscribers = len(blocks) + int(expect_recorder)
         self.counts = dict.fromkeys(self.topics, 0)
         self.complete = 0                       # topics that delivered the current tick

@@ -11,7 +11,7 @@ class EyeNode(BlockNode):
     def __init__(self):
         super().__init__("eye")
         config = declare_config(self)
-        self.attach(eye_block(config), config.run["mode"], config.dt)
+        self.attach(eye_block(config), config)
 
 
 def main(argv=None):

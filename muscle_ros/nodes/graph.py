@@ -15,7 +15,7 @@ def main(argv=None):
         blocks = [b for b in plant_blocks(config) if b.name != "target"]
         if config.run["controller"] == "cns":
             blocks.insert(0, cns_block(config))
-        nodes = [BlockNode(b.name).attach(b, config.run["mode"], config.dt) for b in blocks]
+        nodes = [BlockNode(b.name).attach(b, config) for b in blocks]
         return [conductor, conductor.target, *nodes]
     raise SystemExit(spin(make, argv))
 

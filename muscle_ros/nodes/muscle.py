@@ -12,7 +12,7 @@ class MuscleNode(BlockNode):
         super().__init__("muscle")
         config = declare_config(self)
         name = self.declare_parameter("muscle", config.muscles[0]["name"]).value
-        self.attach(muscle_block(config, name), config.run["mode"], config.dt)
+        self.attach(muscle_block(config, name), config)
 
 
 def main(argv=None):

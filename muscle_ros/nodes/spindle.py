@@ -12,7 +12,7 @@ class SpindleNode(BlockNode):
         super().__init__("spindle")
         config = declare_config(self)
         name = self.declare_parameter("muscle", config.muscles[0]["name"]).value
-        self.attach(spindle_block(config, name), config.run["mode"], config.dt)
+        self.attach(spindle_block(config, name), config)
 
 
 def main(argv=None):

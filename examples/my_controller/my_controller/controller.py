@@ -57,7 +57,7 @@ class ControllerNode(BlockNode):
     def __init__(self):
         super().__init__("cns")
         config = declare_config(self)
-        self.attach(ProportionalController(config), config.run["mode"], config.dt)
+        self.attach(ProportionalController(config), config)
 
 
 def main(argv=None):
