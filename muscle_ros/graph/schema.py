@@ -151,14 +151,21 @@ def _coerce(value, field: Field, where: str):
     return value
 
 
-def _section(data, fields: dict, where: str) -> dict:
+def _mapping(data, known, where: str, what: str) -> dict:
+    """``data`` as a mapping with only ``known`` keys (None is empty)."""
     if data is None:
-        data = {}
+        return {}
     if not isinstance(data, dict):
         raise ConfigError(f"{where}: expected a mapping, got {type(data).__name__}")
-    unknown = sorted(set(data) - set(fields))
+    unknown = sorted(set(data) - set(known))
     if unknown:
-        raise ConfigError(f"{where}.{unknown[0]}: unknown key (known: {', '.join(fields)})")
+        prefix = f"{where}." if where != "top level" else ""
+        raise ConfigError(f"{prefix}{unknown[0]}: unknown {what} (known: {', '.join(known)})")
+    return data
+
+
+def _section(data, fields: dict, where: str) -> dict:
+    data = _mapping(data, fields, where, "key")
     out = {}
     for key, field in fields.items():
         if key in data:
@@ -188,13 +195,7 @@ def _targets(targets, where: str) -> list:
 def validate(data: dict, source: str = "<dict>") -> Config:
     """Validate a parsed YAML mapping; raise :class:`ConfigError` naming ``source`` and key."""
     try:
-        if data is None:
-            data = {}
-        if not isinstance(data, dict):
-            raise ConfigError(f"top level: expected a mapping, got {type(data).__name__}")
-        unknown = sorted(set(data) - set(SCHEMA))
-        if unknown:
-            raise ConfigError(f"{unknown[0]}: unknown section (known: {', '.join(SCHEMA)})")
+        data = _mapping(data, SCHEMA, "top level", "section")
         sections = {k: _section(data.get(k), SCHEMA[k], k) for k in ("run", "delays", "eye",
                                                                      "spindle", "cns")}
         sections["cns"]["targets"] = _targets(sections["cns"]["targets"], "cns.targets")

@@ -1,7 +1,8 @@
 """`conductor` executable: the saccade target, the start signal and, in stepped mode, /clock.
 
 It waits until the graph is discovered — every output topic has its publisher and all of
-its subscribers (consumers, the conductor, the recorder when ``expect_recorder``) — then:
+its subscribers (consumers, the conductor, the recorder when ``expect_recorder``), or
+gives up after ``run.discovery_timeout_s`` naming the unmatched topics — then:
 
 * **stepped**: publishes tick 0 on /clock and releases tick k + 1 as soon as it has
   received the tick-k message of every output topic (a barrier: one hop per tick);
@@ -51,6 +52,7 @@ class Conductor(Node):
                                      lambda _msg, topic=topic: self._on_output(topic),
                                      qos_for(self.mode), raw=True)
         self.discovery = self.create_timer(0.01, self._wait_for_graph)
+        self.discovery_deadline = time.monotonic() + config.run["discovery_timeout_s"]
         self.started_at = None
         self.target = TargetNode(config)
 
@@ -63,7 +65,11 @@ class Conductor(Node):
         return missing
 
     def _wait_for_graph(self):
-        if self.unmatched():
+        missing = self.unmatched()
+        if missing and time.monotonic() > self.discovery_deadline:
+            raise RuntimeError(f"graph not matched after run.discovery_timeout_s = "
+                               f"{self.config.run['discovery_timeout_s']} s: {', '.join(missing)}")
+        if missing:
             return
         self.discovery.cancel()
         self.started_at = time.monotonic()

@@ -1,0 +1,69 @@
+"""The configuration schema: one validation, typed values, errors that name file and key."""
+from pathlib import Path
+
+import pytest
+import yaml
+
+from muscle_ros.graph.schema import SCHEMA, ConfigError, load, parameter_table, validate
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def error(data) -> str:
+    with pytest.raises(ConfigError) as info:
+        validate(data, "cfg.yaml")
+    return str(info.value)
+
+
+def test_shipped_config_is_valid_and_typed():
+    config = load(REPO / "config/oculomotor.yaml")
+    assert config.run["rate_hz"] == 200.0 and isinstance(config.run["rate_hz"], float)
+    assert [m["name"] for m in config.muscles] == ["medial_rectus", "lateral_rectus"]
+    assert config.steps == 6000 and config.dt == pytest.approx(0.005)
+
+
+def test_integers_become_doubles_once():
+    config = validate({"run": {"rate_hz": 500}, "eye": {"damping": 20}})
+    assert type(config.run["rate_hz"]) is float and type(config.eye["damping"]) is float
+
+
+@pytest.mark.parametrize("data, message", [
+    ({"run": {"rate": 1}}, "cfg.yaml: run.rate: unknown key"),
+    ({"runn": {}}, "cfg.yaml: runn: unknown section"),
+    ({"run": {"rate_hz": "fast"}}, "cfg.yaml: run.rate_hz: expected float, got 'fast'"),
+    ({"run": {"rate_hz": 0}}, "cfg.yaml: run.rate_hz: 0.0 is not > 0"),
+    ({"eye": {"inertia": -1.0}}, "cfg.yaml: eye.inertia: -1.0 is not > 0"),
+    ({"eye": {"pull_only": 1}}, "cfg.yaml: eye.pull_only: expected bool, got 1"),
+    ({"muscles": [{"name": "a", "direction": 2}]}, "cfg.yaml: muscles[0].direction: 2 is not +1|-1"),
+    ({"muscles": [{"name": "a", "direction": 1}]}, "need at least one muscle of each direction"),
+    ({"muscles": [{"direction": 1}]}, "cfg.yaml: muscles[0].name: required"),
+    ({"muscles": [{"name": "a", "direction": 1}, {"name": "a", "direction": -1}]}, "names must be unique"),
+    ({"cns": {"targets": [[1.0, 0.0], [0.5, 0.1]]}}, "cfg.yaml: cns.targets[1]: times must be"),
+    ({"cns": {"targets": [[0.0]]}}, "cfg.yaml: cns.targets[0]: expected [t_s, theta_rad]"),
+    ({"run": {"duration_s": float("nan")}}, "cfg.yaml: run.duration_s: must be finite"),
+    ([1, 2], "cfg.yaml: top level: expected a mapping"),
+])
+def test_bad_values_name_file_and_key(data, message):
+    assert error(data).startswith(message) or message in error(data)
+
+
+def test_missing_and_malformed_files(tmp_path):
+    with pytest.raises(ConfigError, match=r"missing\.yaml: cannot read"):
+        load(tmp_path / "missing.yaml")
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("run: [unclosed\n")
+    with pytest.raises(ConfigError, match=r"bad\.yaml: malformed YAML"):
+        load(bad)
+
+
+def test_readme_parameter_table_is_the_schema():
+    """The README's table is `muscle-ros config --table`, key for key."""
+    assert parameter_table() in (REPO / "README.md").read_text()
+    keys = {k for fields in SCHEMA.values() for k in (fields[0] if isinstance(fields, list) else fields)}
+    assert all(f".{key}`" in parameter_table() for key in keys)
+
+
+def test_as_dict_round_trips():
+    config = load(REPO / "config/oculomotor.yaml")
+    again = validate(yaml.safe_load(yaml.safe_dump(config.as_dict())), "again")
+    assert again.as_dict() == config.as_dict()
