@@ -150,15 +150,27 @@ def link(target, path):
 eps = [e for e in md.distribution(pkg).entry_points if e.group == 'console_scripts']
 if not eps:
     sys.exit('no console_scripts found for ' + pkg + ': is it installed?')
+# lib/muscle_ros/<exe>: what `ros2 run` executes. A wrapper, not a link: a ros2 run
+# from another environment passes its own LD_LIBRARY_PATH and the wheels' bootstrap
+# flag, which would make this venv's python load that environment's ROS libraries.
+def wrapper(exe, path):
+    text = ('#!/bin/sh\n# ros2 run entry point: let ' + str(prefix) + ' bootstrap its own libraries\n'
+            'exec env -u _ROS_WHEELS_BOOTSTRAP_COMPLETE -u LD_LIBRARY_PATH ' + str(exe) + ' "$$@"\n')
+    if path.is_symlink():
+        path.unlink()
+    if not path.exists() or path.read_text() != text:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(text); path.chmod(0o755)
+        print('  wrote', path.relative_to(prefix), '->', exe)
 libdir = prefix / 'lib' / pkg
 for e in eps:
     exe = prefix / 'bin' / e.name
     if not exe.exists():
         sys.exit('missing console script ' + str(exe))
-    link(exe, libdir / e.name)
+    wrapper(exe, libdir / e.name)
 names = {e.name for e in eps}
 for p in libdir.iterdir():
-    if p.is_symlink() and p.name not in names:
+    if p.name not in names:
         p.unlink(); print('  removed stale', p)
 marker = prefix / 'share/ament_index/resource_index/packages' / pkg
 if not marker.exists():
