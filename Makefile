@@ -28,9 +28,6 @@ DEMO_BAG      ?= out/demo_bag
 DEMO_PNG      ?= out/demo.png
 DEMO_MODE     ?= stepped
 FIGURES_DIR   ?= docs/figures
-BENCH_JSON    ?= out/bench.json
-BENCH_QUICK_JSON ?= out/bench-quick.json
-BENCH_QUICK_ARGS ?= --quick
 PYTEST_ARGS   ?=
 
 # ---------------------------------------------------------------------------
@@ -50,7 +47,7 @@ export MPLBACKEND := Agg
 export PIP_DISABLE_PIP_VERSION_CHECK := 1
 # ---------------------------------------------------------------------------
 
-.PHONY: help setup test demo figures identify bench bench-quick soak \
+.PHONY: help setup test demo figures identify soak \
         colcon-venv colcon-check clean
 
 help: ## list the targets
@@ -92,14 +89,6 @@ figures: setup ## regenerate the documentation figures into docs/figures
 
 identify: setup ## re-identify the model coefficients
 	$(CLI) identify
-
-bench: setup ## full benchmark, results in out/bench.json
-	@mkdir -p $(dir $(BENCH_JSON))
-	$(CLI) bench --json $(BENCH_JSON)
-
-bench-quick: setup ## short benchmark smoke run, results in out/bench-quick.json
-	@mkdir -p $(dir $(BENCH_QUICK_JSON))
-	$(CLI) bench $(BENCH_QUICK_ARGS) --json $(BENCH_QUICK_JSON)
 
 soak: setup colcon-venv ## the slow tests only (soak tests, colcon build test)
 	@rc=0; $(VPY) -m pytest -q -m slow $(PYTEST_ARGS) test || rc=$$?; \

@@ -6,7 +6,6 @@
     muscle-ros plot BAG_OR_CSV --out PNG
     muscle-ros identify [--out JSON]      re-identify the control model (ships the JSON)
     muscle-ros figures --out DIR          the paper's figures from the models
-    muscle-ros bench [--quick] [--json FILE]
     muscle-ros bag recover DIR            make a crashed recording readable
     muscle-ros config [CONFIG] [--table]  validate a file, or print the parameter table
 """
@@ -60,12 +59,6 @@ def _figures(args):
     return figures_main(["--out", args.out]) or 0
 
 
-def _bench(args):
-    from .tools.bench import main as bench_main
-    argv = (["--quick"] if args.quick else []) + (["--json", args.json] if args.json else [])
-    return bench_main(argv) or 0
-
-
 def _bag(args):
     from .bag import recover
     print(json.dumps(recover(args.dir), indent=1))
@@ -111,10 +104,6 @@ def parser() -> argparse.ArgumentParser:
     fig = sub.add_parser("figures", help="render the paper's figures")
     fig.add_argument("--out", required=True, metavar="DIR")
     fig.set_defaults(run=_figures)
-    bench = sub.add_parser("bench", help="benchmark models, offline, realtime and stepped")
-    bench.add_argument("--quick", action="store_true")
-    bench.add_argument("--json", metavar="FILE")
-    bench.set_defaults(run=_bench)
     bag = sub.add_parser("bag", help="bag utilities")
     bag_sub = bag.add_subparsers(dest="bag_command", required=True)
     rec = bag_sub.add_parser("recover", help="make a crashed recording readable")
