@@ -158,9 +158,9 @@ def test_signal_finalizes_bag(tmp_path, spawn, env, sig):
     assert 'test_recorder' in publisher.stdout.readline().split()  # --ros-args applied
     assert message_counts(bag) == dict.fromkeys(TOPICS, 0)  # the open file is not listed
 
-    t_signal = time.time_ns()
     recorder.send_signal(sig)
     out, err = recorder.communicate(timeout=10)
+    t_exit = time.time_ns()
     assert recorder.returncode == 0, err
     expected = dict.fromkeys(TOPICS, n_msgs)
     assert json.loads(out) == {'bag': str(bag), 'counts': expected}
@@ -171,7 +171,9 @@ def test_signal_finalizes_bag(tmp_path, spawn, env, sig):
     assert [m.data for _, m in data['/test/value']] == list(range(n_msgs))
     assert [len(m.effort) for _, m in data['/test/joint_states']] == [i % 2 for i in range(n_msgs)]
     stamps = [t for topic in data.values() for t, _ in topic]
-    assert all(t_start < t < t_signal for t in stamps)  # receive wall time
+    # receive wall time: DDS-acknowledged samples may still wait in the reader's queue
+    # when the signal comes, and the recorder takes them while it drains
+    assert all(t_start < t < t_exit for t in stamps)
 
 
 def test_sigkill_loses_at_most_one_second(tmp_path, spawn, env):
