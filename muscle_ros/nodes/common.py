@@ -3,9 +3,11 @@ from __future__ import annotations
 
 import signal
 import sys
+import time
 from pathlib import Path
 
 import rclpy
+from rclpy.duration import Duration
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
@@ -39,6 +41,10 @@ def declare_config(node):
     return validate(data, path)
 
 
+ACK_BUDGET_S = 1.0
+"""How long an exiting process waits for its readers to acknowledge its samples."""
+
+
 def spin(make_nodes, argv=None) -> int:
     """rclpy.init with our own SIGINT/SIGTERM handling; spin ``make_nodes()`` until a
     signal; destroy nodes and shut down in ``finally``. Exit code 2 on a ConfigError."""
@@ -60,6 +66,12 @@ def spin(make_nodes, argv=None) -> int:
         print(f"error: {err}", file=sys.stderr)
         return 2
     finally:
+        deadline = time.monotonic() + ACK_BUDGET_S     # a recorder still draining gets
+        for node in nodes:                             # what was published (1 s at most)
+            for pub in node.publishers:
+                left = deadline - time.monotonic()
+                if left > 0:
+                    pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9)))
         for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
