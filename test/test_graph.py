@@ -155,6 +155,7 @@ def test_realtime_run_stays_near_offline(tmp_path, ros_env):
     assert result.returncode == 0, result.stdout
     rt = bag_series(bag)["theta"]
     sim = offline(config, ros_env, tmp_path)["theta"]
+    assert rt[0] == sim[0] == 0.0                  # the recorder heard the run from its start
     # realtime ticks are not phase-locked: compare on the shorter of the two time bases
     n = min(len(rt), len(sim))
     assert n > 0.9 * len(sim)

@@ -1,8 +1,10 @@
 """BlockNode: the thin rclpy adapter that runs one block of :mod:`muscle_ros.graph`.
 
-* **stepped** — tick 0 (the initial outputs) is published once every publisher has
-  matched all the subscriptions the graph has for its topic (a sample written before a
-  reader matched would be lost to it); tick k is due when /clock delivers its k-th
+Both modes: the node subscribes to /clock only once every publisher has matched all the
+subscriptions the graph has for its topic (a sample written before a reader matched would
+be lost to it), and the conductor starts only when every /clock subscriber is there.
+
+* **stepped** — tick k is due when /clock delivers its (k+1)-th
   message, and runs once the messages of tick k − 1 have arrived on every input (one FIFO per input: each topic
   carries exactly one message per tick, reliable and in order). Outputs are stamped with
   sim time k·dt. The conductor releases tick k + 1 when it has heard every output of
@@ -100,17 +102,18 @@ class BlockNode(Node):
                                      lambda msg, key=key, kind=port.kind: self._on_input(key, kind, msg),
                                      qos)
         self._ticks_due = 0
-        self._clock_sub = self.create_subscription(Clock, CLOCK_TOPIC, self._on_clock, STEPPED_QOS)
-        if mode == "stepped":
-            self._match_timer = self.create_timer(0.01, self._advance)
+        self._match_timer = self.create_timer(0.01, self._subscribe_clock_when_matched)
         return self
 
-    def _matched(self) -> bool:
-        """Every publisher has matched all the subscriptions its topic has in the graph."""
+    def _subscribe_clock_when_matched(self):
+        """Subscribe to /clock once every publisher has matched all the subscriptions its
+        topic has in the graph: the conductor starts the run only when it sees every
+        /clock subscriber, so no sample of tick 0 is written before its readers exist."""
         self._unmatched = [(pub, n) for pub, n in self._unmatched if pub.get_subscription_count() < n]
-        if not self._unmatched:
-            self.destroy_timer(self._match_timer)
-        return not self._unmatched
+        if self._unmatched:
+            return
+        self.destroy_timer(self._match_timer)
+        self._clock_sub = self.create_subscription(Clock, CLOCK_TOPIC, self._on_clock, STEPPED_QOS)
 
     def _on_input(self, key, kind, msg):
         value = from_message(kind, msg)
@@ -134,8 +137,6 @@ class BlockNode(Node):
         self._advance()
 
     def _advance(self):
-        if self.tick == 0 and self._unmatched and not self._matched():
-            return
         while self._ticks_due and (self.tick == 0 or all(self._inbox.values())):
             if self.tick == 0:
                 outputs = self.block.initial_outputs(self.state)
