@@ -19,6 +19,8 @@ mode (a late message is superseded; drops are counted by the recorder's totals).
 """
 from __future__ import annotations
 
+import json
+import math
 from collections import deque
 
 from builtin_interfaces.msg import Time
@@ -117,8 +119,11 @@ class BlockNode(Node):
 
     def _on_input(self, key, kind, msg):
         value = from_message(kind, msg)
+        if kind == JOINT and value is not None and not all(map(math.isfinite, value)):
+            value = None                                 # NaN/±inf in a JointState: malformed
         if value is None:                                # malformed JointState: counted
             self.malformed += 1
+            self._warn_malformed(key)
             if self.mode == "stepped":                   # keep the tick count: hold the last
                 value = self._inbox[key][-1] if self._inbox[key] else self._latest.get(key)
             if value is None:
@@ -156,5 +161,35 @@ class BlockNode(Node):
         self.tick += 1
 
     def _publish(self, outputs, stamp):
+        self._check_counters()
         for key, (port, pub) in self._pubs.items():
             pub.publish(to_message(port.kind, outputs[key], port.topic, stamp))
+
+    # --- Fault reporting (docs/reliability.md) -------------------------------------------
+    # A rate-limited warning when the block's bad-input Counters grow (checked before every
+    # publish: one identity test, Counters only change by _replace); the exit report is
+    # printed by nodes.common.spin once the readers acknowledged what was published.
+    _reported_counters = None
+
+    def _check_counters(self):
+        counters = getattr(self.state, "counters", None)
+        if counters is self._reported_counters:
+            return
+        self._reported_counters = counters
+        if counters is not None and any(counters):
+            totals = ", ".join(f"{k} {v}" for k, v in counters._asdict().items())
+            self.get_logger().warning(f"bad input handled, totals: {totals}",
+                                      throttle_duration_sec=1.0)
+
+    def _warn_malformed(self, key):
+        self.get_logger().warning(
+            f"malformed or non-finite JointState on {self.block.inputs[key].topic} ignored "
+            f"(last valid value held); {self.malformed} so far", throttle_duration_sec=1.0)
+
+    def fault_report(self) -> dict:
+        """{"node", "counters", "malformed", "published"}: bad input handled, messages sent."""
+        counters = getattr(self.state, "counters", None)
+        return {"node": self.get_name(),
+                "counters": counters._asdict() if counters is not None else {},
+                "malformed": self.malformed,
+                "published": {port.topic: self.tick for port in self.block.outputs.values()}}

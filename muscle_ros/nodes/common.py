@@ -1,6 +1,7 @@
 """What every executable shares: the config parameters and a signal-safe spin loop."""
 from __future__ import annotations
 
+import json
 import signal
 import sys
 import time
@@ -68,10 +69,11 @@ def spin(make_nodes, argv=None) -> int:
     finally:
         deadline = time.monotonic() + ACK_BUDGET_S     # a recorder still draining gets
         for node in nodes:                             # what was published (1 s at most)
-            for pub in node.publishers:
-                left = deadline - time.monotonic()
-                if left > 0:
-                    pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9)))
+            unacked = [pub.topic_name for pub in node.publishers
+                       if not pub.wait_for_all_acked(Duration(nanoseconds=max(
+                           0, int((deadline - time.monotonic()) * 1e9))))]
+            if hasattr(node, "fault_report"):          # one JSON line for the bring-up
+                print(json.dumps({**node.fault_report(), "unacked": unacked}), flush=True)
         for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()

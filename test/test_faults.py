@@ -1,0 +1,705 @@
+"""Fault handling of the node graph: real processes, real DDS (docs/reliability.md).
+
+Every test brings the graph up with ``python -m muscle_ros.bringup`` on a DDS domain of
+its own, with TMPDIR (the bring-up's log directory) inside the test's tmp_path and an
+environment tag that every process of the run inherits, so that the test can find the
+processes of its run in /proc (and show that none is left) without touching anything
+else on the machine. Runs are 200 Hz and a few seconds long; the run's processes are
+always stopped (conftest's ``spawn``; the children have PR_SET_PDEATHSIG).
+
+The soak test (10 min, ``-m slow``) is not in the default run.
+"""
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import random
+import re
+import signal
+import subprocess
+import sys
+import threading
+import time
+import uuid
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from mcap.reader import make_reader
+
+from muscle_ros.bag import message_counts, read_bag, recover
+from muscle_ros.graph.blocks import (LENGTH_RANGE, TARGET_TOPIC, Counters, MuscleBlock,
+                                     SpindleBlock, JointSample, eye_topic, muscle_topics)
+
+REPO = Path(__file__).resolve().parents[1]
+MUSCLES = ("medial_rectus", "lateral_rectus")
+RATE_HZ = 200.0
+DT = 1.0 / RATE_HZ
+TAG = "MUSCLE_ROS_FAULT_TEST"     # environment tag of every process of one test's run
+START_TIMEOUT_S = 120.0           # import + discovery of 8 processes on a loaded 2-core box
+RUN_TIMEOUT_S = 180.0
+
+pytestmark = pytest.mark.ros
+
+
+# --------------------------------------------------------------------------------------
+# helpers
+
+# DDS domains of these tests: above the 1–200 that conftest and the Makefile draw from (a
+# shared machine runs other graphs: a foreign graph on the same domain stalls a stepped
+# run) and above Linux's ephemeral port range (Fast DDS uses 7400 + 250·domain + …).
+DOMAINS = range(215, 233)
+
+
+@pytest.fixture
+def env(ros_env, tmp_path):
+    """ros_env on a DDS domain of this test's own, TMPDIR in tmp_path, a fresh tag."""
+    ros_env["ROS_DOMAIN_ID"] = str(random.SystemRandom().choice(DOMAINS))
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    ros_env["TMPDIR"] = str(tmp)
+    ros_env[TAG] = uuid.uuid4().hex
+    ros_env["PYTHONUNBUFFERED"] = "1"
+    return ros_env
+
+
+def write_config(tmp_path, name="graph.yaml", duration=3.0, **sections) -> Path:
+    """The shipped config at 200 Hz, one saccade 0 → 0.05 rad; ``sections`` update it."""
+    data = yaml.safe_load((REPO / "config/oculomotor.yaml").read_text())
+    data["run"].update(rate_hz=RATE_HZ, duration_s=duration, discovery_timeout_s=START_TIMEOUT_S)
+    data["cns"]["targets"] = [[0.0, 0.0], [0.5, 0.05]]
+    for section, values in sections.items():
+        data[section].update(values)
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
+def tagged(env) -> dict:
+    """pid → command line of every live muscle_ros process of this test's run."""
+    marker = f"{TAG}={env[TAG]}".encode()
+    found = {}
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit() or int(entry.name) == os.getpid():
+            continue
+        try:
+            environ = (entry / "environ").read_bytes().split(b"\0")
+            cmdline = (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+        except OSError:                      # gone, or a zombie
+            continue
+        if marker in environ and "muscle_ros" in cmdline:
+            found[int(entry.name)] = cmdline
+    return found
+
+
+def pid_of(env, module: str) -> int:
+    pids = [pid for pid, cmd in tagged(env).items() if f"-m {module} " in cmd + " "]
+    assert len(pids) == 1, (module, tagged(env))
+    return pids[0]
+
+
+def wait_until(predicate, timeout, what, interval=0.05):
+    deadline = time.monotonic() + timeout
+    while True:
+        value = predicate()
+        if value:
+            return value
+        if time.monotonic() > deadline:
+            pytest.fail(f"timed out after {timeout} s waiting for {what}")
+        time.sleep(interval)
+
+
+class Bringup:
+    """``python -m muscle_ros.bringup CONFIG ARGS`` with its stdout lines time-stamped."""
+
+    def __init__(self, spawn, env, config, *args):
+        self.env = env
+        self.proc = spawn([sys.executable, "-m", "muscle_ros.bringup", str(config),
+                           *map(str, args)], env=env, cwd=REPO, stdout=subprocess.PIPE,
+                          stderr=subprocess.STDOUT, text=True)
+        self.started = time.monotonic()
+        self.lines = []                      # (time.monotonic(), line)
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+
+    def _read(self):
+        try:
+            for line in self.proc.stdout:
+                self.lines.append((time.monotonic(), line.rstrip("\n")))
+        except ValueError:                   # closed by the spawn fixture's teardown
+            pass
+
+    @property
+    def output(self) -> str:
+        return "\n".join(line for _, line in self.lines)
+
+    def find(self, pattern):
+        """(time, match) of the first output line matching ``pattern``, else None."""
+        for t, line in list(self.lines):
+            match = re.search(pattern, line)
+            if match:
+                return t, match
+        return None
+
+    def wait_line(self, pattern, timeout=RUN_TIMEOUT_S):
+        """(time, match) of the first line matching ``pattern``, waiting for it."""
+        def found():
+            hit = self.find(pattern)
+            if hit is None and self.proc.poll() is not None:
+                self._reader.join(timeout=5)         # the last lines
+                hit = self.find(pattern)
+                if hit is None:
+                    pytest.fail(f"no {pattern!r} in the bring-up's output:\n{self.output}")
+            return hit
+        return wait_until(found, timeout, f"{pattern!r} in the bring-up's output")
+
+    @property
+    def run_dir(self) -> Path:
+        return Path(self.wait_line(r"logs in (\S+)", timeout=30)[1].group(1))
+
+    def wait_running(self) -> float:
+        """Wait until the conductor has matched the graph and started; → time.monotonic()."""
+        def started():
+            if self.proc.poll() is not None:
+                pytest.fail(f"bring-up exited early ({self.proc.returncode}):\n{self.output}")
+            for log in ("conductor.log", "graph.log"):
+                path = self.run_dir / log
+                if path.exists() and "graph matched" in path.read_text(errors="replace"):
+                    return time.monotonic()
+            return None
+        return wait_until(started, START_TIMEOUT_S, "the graph to start")
+
+    def wait_ticks(self, bag, ticks=20) -> float:
+        """Wait until the closed files of ``bag`` hold ``ticks`` eye messages (in stepped
+        mode a node publishes tick 0 only once its own publishers matched the graph, which
+        under load can be seconds after the conductor saw the graph); → time.monotonic()."""
+        self.wait_running()
+        def flowing():
+            if self.proc.poll() is not None:
+                pytest.fail(f"bring-up exited early ({self.proc.returncode}):\n{self.output}")
+            meta = bag / "metadata.yaml"
+            return meta.exists() and message_counts(bag).get(eye_topic(), 0) >= ticks
+        wait_until(flowing, START_TIMEOUT_S, f"{ticks} ticks in the bag")
+        return time.monotonic()
+
+    def wait(self, timeout=RUN_TIMEOUT_S) -> int:
+        try:
+            self.proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            pytest.fail(f"bring-up still running after {timeout} s:\n{self.output}")
+        self._reader.join(timeout=10)
+        return self.proc.returncode
+
+    def reports(self) -> dict:
+        """node → exit report (BlockNode.fault_report) from the run's *.out files."""
+        found = {}
+        for out in self.run_dir.glob("*.out"):
+            for line in out.read_text(errors="replace").splitlines():
+                if line.startswith("{"):
+                    data = json.loads(line)
+                    if "node" in data:
+                        found[data["node"]] = data
+        return found
+
+
+def stamp_s(msg) -> float:
+    stamp = msg.clock if hasattr(msg, "clock") else msg.header.stamp
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def stamped_topics():
+    return ["/clock", eye_topic(), *(muscle_topics(m)["state"] for m in MUSCLES)]
+
+
+def assert_contiguous_ticks(bag, data=None):
+    """Stepped: every stamped topic holds ticks 0, 1, …, n − 1 (nothing missing)."""
+    data = data or read_bag(bag, stamped_topics())
+    for topic in stamped_topics():
+        ticks = [round(stamp_s(m) / DT) for _, m in data[topic]]
+        assert ticks == list(range(len(ticks))), f"{topic}: ticks not contiguous"
+
+
+def mcap_counts(bag) -> dict:
+    """Messages per topic over the files metadata.yaml lists, read with the mcap reader."""
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert sorted(meta["relative_file_paths"]) == sorted(p.name for p in bag.glob("*.mcap"))
+    counts = {}
+    for name in meta["relative_file_paths"]:
+        with open(bag / name, "rb") as fh:
+            for _, channel, _ in make_reader(fh).iter_messages():
+                counts[channel.topic] = counts.get(channel.topic, 0) + 1
+    return counts
+
+
+def finite(values) -> bool:
+    return bool(np.isfinite(np.asarray(values, dtype=float)).all())
+
+
+def joint_values(data, topic, skip_name=None):
+    """All position, velocity and effort values of a JointState topic."""
+    return [v for _, m in data[topic] if list(m.name) != [skip_name]
+            for v in (*m.position, *m.velocity, *m.effort)]
+
+
+# --------------------------------------------------------------------------------------
+# 0. the block semantics the node tests rely on (no ROS)
+
+def test_sanitize_rejects_non_finite_and_clamps_out_of_range():
+    block = MuscleBlock("m", direction=1, neutral_length=0.5, radius=1.0)
+    state = block.initial_state()._replace(alpha=30.0)
+    eye = JointSample(0.0, 0.0, 0.0)
+    held = []
+    for alpha in (math.nan, math.inf, -math.inf, -5.0, 500.0, 42.0):
+        state, _ = block.step(state, {"alpha": alpha, "eye": eye}, DT)
+        held.append(state.alpha)
+    assert held == [30.0, 30.0, 30.0, 0.0, 120.0, 42.0]
+    assert state.counters == Counters(rejected=3, clamped=2, length_clipped=0)
+
+    spindle = SpindleBlock("m")
+    s = spindle.initial_state()
+    muscle = JointSample(0.5, 0.0, 0.0)
+    for gamma in (math.nan, -1.0, 121.0, 10.0, math.inf):
+        s, out = spindle.step(s, {"gamma": gamma, "state": muscle}, DT)
+        assert finite(list(out.values()))
+    assert s.gamma == 10.0 and s.counters == Counters(rejected=2, clamped=2)
+
+    state = block.initial_state()
+    for theta in (0.2, 0.0, -1.2):          # L = 0.5 − θ: 0.3 (clipped), 0.5, 1.7 (clipped)
+        state, out = block.step(state, {"alpha": 60.0, "eye": JointSample(theta, 0.0, 0.0)}, DT)
+        assert LENGTH_RANGE[0] <= out["state"].position <= LENGTH_RANGE[1]
+        assert finite(out["state"])
+    assert state.counters.length_clipped == 2
+
+
+# --------------------------------------------------------------------------------------
+# 1. bad α and γ from the controller (and a bad JointState) in realtime mode
+
+# A crude controller in the CNS slot: after the start signal it publishes, at 100 Hz,
+# α and γ cycling through bad and good values, and every 10th cycle a JointState full
+# of NaN (name "injected") on argv[2]; on SIGINT it writes what it sent to argv[3].
+BAD_CONTROLLER = r'''
+import json, math, signal, sys
+import rclpy
+from rclpy.signals import SignalHandlerOptions
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+from muscle_ros.nodes.block_node import REALTIME_QOS, STEPPED_QOS
+
+muscles, inject, out = sys.argv[1].split(","), sys.argv[2], sys.argv[3]
+ALPHA = [math.nan, 60.0, math.inf, 60.0, -math.inf, 60.0, -10.0, 60.0, 500.0, 60.0]
+GAMMA = [math.nan, 5.0, math.inf, 5.0, -math.inf, 5.0, -3.0, 5.0, 300.0, 5.0]
+rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+stop = []
+for sig in (signal.SIGINT, signal.SIGTERM):
+    signal.signal(sig, lambda *_: stop.append(True))
+node = rclpy.create_node("cns")
+pubs = [(node.create_publisher(Float64, f"/{m}/alpha", REALTIME_QOS),
+         node.create_publisher(Float64, f"/{m}/gamma", REALTIME_QOS)) for m in muscles]
+bad_joint = node.create_publisher(JointState, inject, REALTIME_QOS)
+node.create_subscription(Float64, "/cns/target", lambda m: None, REALTIME_QOS)
+for m in muscles:
+    node.create_subscription(Float64, f"/{m}/spindle_ii", lambda m: None, REALTIME_QOS)
+sent = {"cycles": 0, "non_finite": 0, "out_of_range": 0, "bad_joint_states": 0}
+
+def tick():
+    i = sent["cycles"]
+    a, g = ALPHA[i % len(ALPHA)], GAMMA[i % len(GAMMA)]
+    for alpha_pub, gamma_pub in pubs:
+        alpha_pub.publish(Float64(data=a))
+        gamma_pub.publish(Float64(data=g))
+    if not math.isfinite(a):
+        sent["non_finite"] += 1
+    elif not 0.0 <= a <= 120.0:
+        sent["out_of_range"] += 1
+    if i % 10 == 5:
+        bad_joint.publish(JointState(name=["injected"], position=[math.nan],
+                                     velocity=[math.inf], effort=[math.nan]))
+        sent["bad_joint_states"] += 1
+    sent["cycles"] += 1
+
+def start(_msg):
+    if not sent["cycles"]:
+        node.create_timer(0.01, tick)
+        tick()
+
+node.create_subscription(Clock, "/clock", start, STEPPED_QOS)
+while not stop:
+    rclpy.spin_once(node, timeout_sec=0.05)
+with open(out, "w") as fh:
+    json.dump(sent, fh)
+node.destroy_node()
+rclpy.try_shutdown()
+'''
+
+
+def test_bad_alpha_and_gamma_are_rejected_or_clamped(tmp_path, spawn, env):
+    config = write_config(tmp_path, duration=4.0)
+    bag, sent_file = tmp_path / "bag", tmp_path / "sent.json"
+    inject = muscle_topics("lateral_rectus")["state"]
+    controller = spawn([sys.executable, "-c", BAD_CONTROLLER, ",".join(MUSCLES), inject,
+                        str(sent_file)], env=env, cwd=REPO, stderr=subprocess.PIPE, text=True)
+    up = Bringup(spawn, env, config, "--mode", "realtime", "--controller", "none",
+                 "--record", bag)
+    assert up.wait() == 0, up.output
+    assert spawn.stop(controller) == 0, controller.stderr.read()
+    sent = json.loads(sent_file.read_text())
+    assert sent["non_finite"] > 20 and sent["out_of_range"] > 10 and sent["bad_joint_states"] > 5
+
+    # the nodes kept running: every one exited cleanly with its report; the counts
+    reports = up.reports()
+    for m in MUSCLES:
+        for node in (m, f"{m}_spindle"):
+            counters = reports[node]["counters"]
+            assert counters["rejected"] > 0 and counters["clamped"] > 0, reports[node]
+            assert reports[node]["published"], reports[node]
+    assert reports["eye"]["malformed"] > 0                      # the injected JointStates
+    assert reports["lateral_rectus_spindle"]["malformed"] > 0
+    handled = json.loads(up.find(r"bad input handled \(docs/reliability.md\): (.*)")[1].group(1))
+    assert handled["medial_rectus"]["rejected"] == reports["medial_rectus"]["counters"]["rejected"]
+    # rate-limited warnings (≤ 1 per second per kind and node) in the node's log
+    for node in (*MUSCLES, *(f"{m}_spindle" for m in MUSCLES)):
+        warnings = (up.run_dir / f"{node}.log").read_text().count("bad input handled, totals")
+        assert 1 <= warnings <= 4.0 + 3, (node, warnings)
+    warnings = (up.run_dir / "eye.log").read_text().count("non-finite JointState")
+    assert 1 <= warnings <= 4.0 + 3
+
+    data = read_bag(bag)
+    for m in MUSCLES:
+        state = muscle_topics(m)["state"]
+        assert len(data[state]) > 0.5 * 4.0 * RATE_HZ           # it kept stepping
+        assert finite(joint_values(data, state, skip_name="injected"))
+        assert not finite([msg.data for _, msg in data[muscle_topics(m)["alpha"]]])  # it was sent
+    assert len(data[eye_topic()]) > 0.5 * 4.0 * RATE_HZ
+    assert finite(joint_values(data, eye_topic()))
+    print(json.dumps({"sent": sent, "reports": reports}))
+
+
+# --------------------------------------------------------------------------------------
+# 2. eye at extreme angles: muscle lengths clipped and counted
+
+def test_extreme_angles_clip_lengths_and_count(tmp_path, spawn, env):
+    duration = 3.0
+    config = write_config(tmp_path, duration=duration, eye={"initial_angle": 1.2},
+                          cns={"alpha_max": 120.0})
+    bag = tmp_path / "bag"
+    sim = subprocess.Popen([sys.executable, "-m", "muscle_ros.cli", "simulate", str(config),
+                            "--out", str(tmp_path / "sim.csv")], env=env, cwd=REPO,
+                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    up = Bringup(spawn, env, config, "--layout", "single", "--record", bag)
+    assert up.wait() == 0, up.output
+    assert sim.wait(60) == 0, sim.stdout.read()
+
+    data = read_bag(bag)
+    theta = np.array([m.position[0] for _, m in data[eye_topic()]])
+    steps = int(duration * RATE_HZ)
+    assert len(theta) == steps + 1
+    reports = up.reports()
+    for m, direction in zip(MUSCLES, (1, -1)):
+        state = muscle_topics(m)["state"]
+        L = np.array([msg.position[0] for _, msg in data[state]])
+        assert LENGTH_RANGE[0] <= L.min() and L.max() <= LENGTH_RANGE[1]
+        assert finite(joint_values(data, state))
+        # step k reads the eye of tick k − 1: L = L0 − d R θ, clipped when outside the range
+        raw = 0.5 - direction * theta[:-1]
+        expected = int(((raw < LENGTH_RANGE[0]) | (raw > LENGTH_RANGE[1])).sum())
+        assert reports[m]["counters"]["length_clipped"] == expected > 0
+    assert reports["medial_rectus"]["counters"]["length_clipped"] == steps   # θ > 0.1 throughout
+    assert 0 < reports["lateral_rectus"]["counters"]["length_clipped"] < steps  # θ crosses 1.0
+    assert finite(joint_values(data, eye_topic()))
+    alphas = {m: [msg.data for _, msg in data[muscle_topics(m)["alpha"]]] for m in MUSCLES}
+    assert max(alphas["lateral_rectus"]) == 120.0 and min(alphas["medial_rectus"]) == 0.0
+    with open(tmp_path / "sim.csv") as fh:
+        offline = np.array([float(row["theta"]) for row in csv.DictReader(fh)])
+    assert np.array_equal(theta, offline)                       # clipping is deterministic
+    print(json.dumps({m: reports[m]["counters"] for m in MUSCLES}))
+
+
+# --------------------------------------------------------------------------------------
+# 3. bad configuration: exit 2, one message naming file and key, nothing started
+
+BAD_CONFIGS = {
+    "malformed_yaml": ("run:\n  mode: stepped\n rate_hz: 3\n", [], "malformed YAML"),
+    "unknown_key": ("run:\n  rate: 200\n", [], "run.rate: unknown key"),
+    "wrong_type": ("eye:\n  inertia: heavy\n", [], "eye.inertia: expected float, got 'heavy'"),
+    "negative_inertia": ("eye:\n  inertia: -1.0\n", [], "eye.inertia: -1.0 is not > 0"),
+    "zero_rate": ("run:\n  rate_hz: 0\n", [], "run.rate_hz: 0.0 is not > 0"),
+    "zero_rate_flag": ("run:\n  mode: stepped\n", ["--rate", "0"], "run.rate_hz: 0.0 is not > 0"),
+    "missing_file": (None, [], "cannot read: No such file or directory"),
+    "no_controller": ("run:\n  mode: stepped\n", ["--controller", "/nonexistent/ctl"],
+                      "run.controller: no executable '/nonexistent/ctl'"),
+}
+
+
+@pytest.mark.parametrize("case", BAD_CONFIGS)
+def test_bad_config_exits_2_and_starts_nothing(tmp_path, env, case):
+    text, args, message = BAD_CONFIGS[case]
+    config = tmp_path / f"{case}.yaml"
+    if text is not None:
+        config.write_text(text)
+    bag = tmp_path / "bag"
+    started = time.monotonic()
+    proc = subprocess.Popen([sys.executable, "-m", "muscle_ros.bringup", str(config), *args,
+                             "--record", str(bag)], env=env, cwd=REPO, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    children = set()
+    while proc.poll() is None:               # watch for any child process of the run
+        children |= {pid for pid in tagged(env) if pid != proc.pid}
+        time.sleep(0.02)
+        assert time.monotonic() - started < 30, "bring-up did not return"
+    out = proc.stdout.read()
+    assert proc.returncode == 2, out
+    assert not children
+    lines = out.splitlines()
+    assert lines[0].startswith(f"error: {config}: ") and message in lines[0], out
+    if case == "malformed_yaml":             # PyYAML's message: several lines, with the line
+        assert "line 3, column 2" in out
+    else:
+        assert len(lines) == 1, out
+    assert not bag.exists() and not any(Path(env["TMPDIR"]).iterdir())
+
+
+# --------------------------------------------------------------------------------------
+# 4. SIGKILL of one node mid-run
+
+def test_sigkill_of_a_node_stops_the_graph_and_keeps_the_bag(tmp_path, spawn, env):
+    config = write_config(tmp_path, duration=60.0)
+    bag = tmp_path / "bag"
+    up = Bringup(spawn, env, config, "--record", bag)
+    up.wait_ticks(bag)
+    time.sleep(2.0)
+    eye = pid_of(env, "muscle_ros.nodes.eye")
+    os.kill(eye, signal.SIGKILL)
+    killed = time.monotonic()
+    noticed, _ = up.wait_line(r"error: node eye died \(killed by SIGKILL\)")
+    assert up.wait() == 1, up.output
+    assert noticed - killed < 1.0, up.output
+    assert "stopped the graph" in up.output
+    assert not tagged(env)
+
+    counts = message_counts(bag)                # readable as it is: the recorder closed it
+    assert counts == mcap_counts(bag)
+    data = read_bag(bag)
+    assert_contiguous_ticks(bag, data)
+    reports = up.reports()
+    assert "eye" not in reports and len(reports) == 6           # the others exited cleanly
+    for node, report in reports.items():
+        for topic, n in report["published"].items():
+            assert counts[topic] == n, (node, topic)            # everything before the fault
+    ticks = counts[muscle_topics("medial_rectus")["state"]]
+    assert ticks > 10                                            # it ran (≈ 40 ticks/s wall)
+    assert counts[eye_topic()] >= ticks - 1                      # what the muscles consumed
+    print(json.dumps({"notice_s": noticed - killed, "counts": counts}))
+
+
+# --------------------------------------------------------------------------------------
+# 5. SIGINT (Ctrl-C, to the process group) and SIGTERM of the bring-up
+
+@pytest.mark.parametrize("sig, mode, layout", [(signal.SIGINT, "stepped", "processes"),
+                                               (signal.SIGINT, "stepped", "single"),
+                                               (signal.SIGTERM, "realtime", "processes")],
+                         ids=["SIGINT-stepped", "SIGINT-stepped-single", "SIGTERM-realtime"])
+def test_interrupt_stops_cleanly_and_finalizes_the_bag(tmp_path, spawn, env, sig, mode, layout):
+    config = write_config(tmp_path, duration=60.0, run={"mode": mode, "layout": layout})
+    bag = tmp_path / "bag"
+    up = Bringup(spawn, env, config, "--record", bag)
+    up.wait_ticks(bag)
+    time.sleep(3.0)
+    if sig == signal.SIGINT:
+        os.killpg(up.proc.pid, sig)              # what a Ctrl-C in its terminal does
+    else:
+        os.kill(up.proc.pid, sig)
+    signalled = time.monotonic()
+    assert up.wait() == 0, up.output
+    stopped = time.monotonic() - signalled
+    assert f"{sig.name}: stopping the graph" in up.output
+    assert not tagged(env)                       # no orphan
+
+    counts = message_counts(bag)                 # finalized: listed files only, all closed
+    assert counts == mcap_counts(bag)
+    assert recover(bag)["salvaged"] == {}
+    reports = up.reports()
+    assert len(reports) == 7                     # target + 6 nodes, each exited cleanly
+    published = {t: n for r in reports.values() for t, n in r["published"].items()}
+    assert set(published) | {"/clock"} == set(counts)
+    if mode == "stepped":
+        assert_contiguous_ticks(bag)
+        assert published == {t: n for t, n in counts.items() if t != "/clock"}   # zero lost
+        assert len(set(counts.values())) == 1, counts   # every topic, /clock too: n ticks
+        assert "recorded" in up.output and "not in the bag" not in up.output
+    else:
+        total = sum(published.values())
+        lost = {t: n - counts[t] for t, n in published.items() if n != counts[t]}
+        line = up.find(r"recorded (\d+) of the (\d+) messages published")[1]
+        assert (int(line.group(1)), int(line.group(2))) == (total - sum(lost.values()), total)
+        assert counts["/clock"] == 1             # the start signal
+        # keep-last 10 writers overwrite what a starved recorder has not taken: counted and
+        # reported above; 0 here at moderate load, > 1 % once at load average ≈ 48
+        assert sum(lost.values()) <= 0.1 * total, lost
+        eye = read_bag(bag, [eye_topic()])[eye_topic()]
+        assert len(eye) > RATE_HZ                # > 1 s of 200 Hz (it runs slower under load)
+    print(json.dumps({"stop_s": stopped, "counts": counts, "published": published,
+                      "timeline": [(round(t - up.started, 2), line) for t, line in up.lines]}))
+
+
+# --------------------------------------------------------------------------------------
+# 6. SIGKILL of the bring-up
+
+def test_sigkill_of_the_bringup_takes_the_children_and_the_bag_recovers(tmp_path, spawn, env):
+    config = write_config(tmp_path, duration=60.0)
+    bag = tmp_path / "bag"
+    up = Bringup(spawn, env, config, "--record", bag)
+    run_dir = up.run_dir
+    up.wait_ticks(bag)
+    time.sleep(2.0)
+    assert len(tagged(env)) == 9                 # the bring-up and its 8 children
+    os.kill(up.proc.pid, signal.SIGKILL)
+    killed = time.monotonic()
+    assert up.wait() == -signal.SIGKILL
+    wait_until(lambda: not tagged(env), 15, "every child to exit (PR_SET_PDEATHSIG)")
+    exited = time.monotonic() - killed
+
+    result = subprocess.run([sys.executable, "-m", "muscle_ros.cli", "bag", "recover", str(bag)],
+                            env=env, cwd=REPO, capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0, result.stderr
+    report = json.loads(result.stdout)
+    counts = message_counts(bag)
+    assert counts == mcap_counts(bag)
+    assert {t: n for t, n in counts.items() if n} == {t: n for t, n in report["counts"].items() if n}
+    assert_contiguous_ticks(bag)
+    ticks = counts[eye_topic()]
+    assert ticks > 10 and max(counts.values()) - min(counts.values()) <= 2, counts
+    published = {t: n for out in run_dir.glob("*.out")
+                 for line in out.read_text().splitlines() if line.startswith('{"node"')
+                 for t, n in json.loads(line)["published"].items()}
+    lost = {t: n - counts[t] for t, n in published.items()}
+    print(json.dumps({"children_exited_s": exited, "recover": report, "lost": lost}))
+
+
+# --------------------------------------------------------------------------------------
+# 7. SIGKILL of the recorder
+
+def test_sigkill_of_the_recorder_loses_at_most_one_second(tmp_path, spawn, env):
+    config = write_config(tmp_path, duration=60.0, run={"mode": "realtime"})
+    bag = tmp_path / "bag"
+    up = Bringup(spawn, env, config, "--layout", "single", "--record", bag)
+    started = up.wait_ticks(bag)
+    time.sleep(4.0)
+    recorder = pid_of(env, "muscle_ros.nodes.recorder")
+    kill_ns = time.time_ns()
+    os.kill(recorder, signal.SIGKILL)
+    up.wait_line(r"error: node recorder died \(killed by SIGKILL\)")
+    assert up.wait() == 1, up.output
+    assert not tagged(env)
+
+    report = recover(bag)
+    counts = message_counts(bag)
+    assert counts == report["counts"] == mcap_counts(bag)
+    eye = read_bag(bag, [eye_topic()])[eye_topic()]
+    received = np.array([t for t, _ in eye]) * 1e-9                  # the recorder's clock
+    published = np.array([stamp_s(m) for _, m in eye])              # the eye's wall clock
+    assert np.all(np.diff(published) > 0) and np.diff(published).max() < 0.25
+    assert len(eye) > 2.0 * RATE_HZ
+    lost_received = kill_ns * 1e-9 - received[-1]
+    lost_published = kill_ns * 1e-9 - published[-1]
+    assert lost_received <= 1.0 and lost_published <= 1.0, (lost_received, lost_published)
+    print(json.dumps({"recover": {k: report[k] for k in ("salvaged", "dropped")},
+                      "files": len(report["files"]), "lost_received_s": lost_received,
+                      "lost_published_s": lost_published,
+                      "ran_s": time.monotonic() - started}))
+
+
+# --------------------------------------------------------------------------------------
+# 8. two graphs on two DDS domains at once
+
+def test_two_domains_do_not_interfere(tmp_path, spawn, env):
+    runs = []
+    domains = random.SystemRandom().sample(DOMAINS, 2)
+    for i, (domain, target) in enumerate(zip(domains, (0.05, -0.04))):
+        config = write_config(tmp_path, name=f"graph{i}.yaml", duration=2.0,
+                              cns={"targets": [[0.0, 0.0], [0.5, target]]})
+        run_env = dict(env, ROS_DOMAIN_ID=str(domain))
+        runs.append((config, tmp_path / f"bag{i}", run_env))
+    sims = [subprocess.Popen([sys.executable, "-m", "muscle_ros.cli", "simulate", str(config),
+                              "--out", str(tmp_path / f"sim{i}.csv")], env=env, cwd=REPO,
+                             stdout=subprocess.DEVNULL)
+            for i, (config, _, _) in enumerate(runs)]
+    ups = [Bringup(spawn, run_env, config, "--layout", "single", "--record", bag)
+           for config, bag, run_env in runs]
+    for up in ups:
+        assert up.wait() == 0, up.output
+    assert all(sim.wait(60) == 0 for sim in sims)
+
+    finals = []
+    for i, (_, bag, _) in enumerate(runs):
+        counts = message_counts(bag)
+        assert set(counts.values()) == {int(2.0 * RATE_HZ) + 1}, counts   # no foreign message
+        data = read_bag(bag)
+        with open(tmp_path / f"sim{i}.csv") as fh:
+            sim = list(csv.DictReader(fh))
+        theta = np.array([m.position[0] for _, m in data[eye_topic()]])
+        assert np.array_equal(theta, [float(r["theta"]) for r in sim])
+        for m in MUSCLES:
+            alpha = [msg.data for _, msg in data[muscle_topics(m)["alpha"]]]
+            assert alpha == [float(r[f"{m}_alpha"]) for r in sim]
+        assert [msg.data for _, msg in data[TARGET_TOPIC]] == [float(r["target"]) for r in sim]
+        finals.append(theta[-1])
+    assert finals[0] > 0 > finals[1]
+    print(json.dumps({"domains": domains, "final_theta": finals}))
+
+
+# --------------------------------------------------------------------------------------
+# 9. soak: 10 minutes realtime
+
+SOAK_S = 600.0
+
+
+def vm_rss_kb(pid) -> int:
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1])
+    raise ValueError(pid)
+
+
+def process_name(cmdline: str) -> str:
+    if "muscle_ros.bringup" in cmdline:
+        return "bringup"
+    match = re.search(r"__node:=(\S+)", cmdline) or re.search(r"muscle_ros\.nodes\.(\w+)", cmdline)
+    return match.group(1)
+
+
+@pytest.mark.slow
+def test_soak_realtime_ten_minutes(tmp_path, spawn, env):
+    config = write_config(tmp_path, duration=SOAK_S, run={"mode": "realtime"})
+    bag = tmp_path / "bag"
+    up = Bringup(spawn, env, config, "--record", bag)
+    started = up.wait_running()
+    pids = {process_name(cmd): pid for pid, cmd in tagged(env).items()}
+    assert len(pids) == 9, pids
+    time.sleep(max(0.0, started + 60.0 - time.monotonic()))
+    first = {name: vm_rss_kb(pid) for name, pid in pids.items()}
+    time.sleep(max(0.0, started + SOAK_S - 10.0 - time.monotonic()))
+    last = {name: vm_rss_kb(pid) for name, pid in pids.items()}
+    assert up.wait(timeout=SOAK_S) == 0, up.output
+    assert not tagged(env)
+
+    growth = {name: (last[name] - first[name]) / first[name] for name in pids}
+    eye = read_bag(bag, [eye_topic()])[eye_topic()]
+    published = np.array([stamp_s(m) for _, m in eye])
+    minutes = np.floor((published - published[0]) / 60.0).astype(int)
+    per_minute = np.bincount(minutes)[:int(SOAK_S // 60)]
+    figures = {"rss_kb_1min": first, "rss_kb_end": last,
+               "rss_growth_pct": {k: round(100 * v, 2) for k, v in growth.items()},
+               "eye_per_minute": per_minute.tolist(),
+               "bringup_output": up.output.splitlines()[-4:]}
+    (tmp_path / "soak.json").write_text(json.dumps(figures, indent=1))
+    print(json.dumps(figures))
+    assert len(per_minute) == SOAK_S // 60
+    nominal = 60.0 * RATE_HZ
+    assert np.all(per_minute >= 0.9 * nominal), per_minute          # the rate holds …
+    drift = (per_minute[-3:].mean() - per_minute[:3].mean()) / nominal
+    assert abs(drift) <= 0.02, per_minute                           # … and does not drift
+    assert all(g <= 0.05 for g in growth.values()), growth
