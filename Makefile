@@ -47,7 +47,7 @@ export MPLBACKEND := Agg
 export PIP_DISABLE_PIP_VERSION_CHECK := 1
 # ---------------------------------------------------------------------------
 
-.PHONY: help setup test demo figures identify soak \
+.PHONY: help setup test demo figures identify bench soak \
         colcon-venv colcon-check clean
 
 help: ## list the targets
@@ -89,6 +89,9 @@ figures: setup ## regenerate the documentation figures into docs/figures
 
 identify: setup ## re-identify the model coefficients
 	$(CLI) identify
+
+bench: setup ## the full benchmark (several minutes): out/bench.json, out/bench.png, a table
+	$(CLI) bench --json out/bench.json --plot out/bench.png
 
 soak: setup colcon-venv ## the slow tests only (soak tests, colcon build test)
 	@rc=0; $(VPY) -m pytest -q -m slow $(PYTEST_ARGS) test || rc=$$?; \

@@ -8,6 +8,7 @@
     muscle-ros figures --out DIR          the paper's figures from the models
     muscle-ros bag recover DIR            make a crashed recording readable
     muscle-ros config [CONFIG] [--table]  validate a file, or print the parameter table
+    muscle-ros bench [--quick] [--json FILE] [--plot PNG] [--only PARTS]   against floors
 """
 from __future__ import annotations
 
@@ -65,6 +66,11 @@ def _bag(args):
     return 0
 
 
+def _bench(args):
+    from .tools.bench import main as bench_main
+    return bench_main(args.args)
+
+
 def _config(args):
     from .graph.schema import ConfigError, load, parameter_table
     if args.table:
@@ -113,6 +119,10 @@ def parser() -> argparse.ArgumentParser:
     cfg.add_argument("config", nargs="?")
     cfg.add_argument("--table", action="store_true")
     cfg.set_defaults(run=_config)
+    bench = sub.add_parser("bench", add_help=False,
+                           help="what the loop costs, against floors measured in the same run")
+    bench.add_argument("args", nargs=argparse.REMAINDER)
+    bench.set_defaults(run=_bench)
     return p
 
 

@@ -211,15 +211,18 @@ def stamp_s(msg) -> float:
 
 
 def stamped_topics():
-    return ["/clock", eye_topic(), *(muscle_topics(m)["state"] for m in MUSCLES)]
+    return [eye_topic(), *(muscle_topics(m)["state"] for m in MUSCLES)]
 
 
 def assert_contiguous_ticks(bag, data=None):
-    """Stepped: every stamped topic holds ticks 0, 1, …, n − 1 (nothing missing)."""
-    data = data or read_bag(bag, stamped_topics())
+    """Stepped: every stamped topic holds ticks 0, 1, …, n − 1 (nothing missing), and
+    /clock released sim time in increasing steps."""
+    data = data or read_bag(bag, [*stamped_topics(), "/clock"])
     for topic in stamped_topics():
         ticks = [round(stamp_s(m) / DT) for _, m in data[topic]]
         assert ticks == list(range(len(ticks))), f"{topic}: ticks not contiguous"
+    released = [round(stamp_s(m) / DT) for _, m in data["/clock"]]
+    assert released and all(b > a for a, b in zip(released, released[1:])), released
 
 
 def mcap_counts(bag) -> dict:
@@ -528,7 +531,7 @@ def test_interrupt_stops_cleanly_and_finalizes_the_bag(tmp_path, spawn, env, sig
     if mode == "stepped":
         assert_contiguous_ticks(bag)
         assert published == {t: n for t, n in counts.items() if t != "/clock"}   # zero lost
-        assert len(set(counts.values())) == 1, counts   # every topic, /clock too: n ticks
+        assert len({n for t, n in counts.items() if t != "/clock"}) == 1, counts   # n ticks
         assert "recorded" in up.output and "not in the bag" not in up.output
     else:
         total = sum(published.values())
@@ -571,7 +574,8 @@ def test_sigkill_of_the_bringup_takes_the_children_and_the_bag_recovers(tmp_path
     assert {t: n for t, n in counts.items() if n} == {t: n for t, n in report["counts"].items() if n}
     assert_contiguous_ticks(bag)
     ticks = counts[eye_topic()]
-    assert ticks > 10 and max(counts.values()) - min(counts.values()) <= 2, counts
+    ticks_per_topic = [n for t, n in counts.items() if t != "/clock"]
+    assert ticks > 10 and max(ticks_per_topic) - min(ticks_per_topic) <= 8 + 2, counts  # target: ≤ run.ticks_in_flight ahead
     published = {t: n for out in run_dir.glob("*.out")
                  for line in out.read_text().splitlines() if line.startswith('{"node"')
                  for t, n in json.loads(line)["published"].items()}
@@ -636,7 +640,9 @@ def test_two_domains_do_not_interfere(tmp_path, spawn, env):
     finals = []
     for i, (_, bag, _) in enumerate(runs):
         counts = message_counts(bag)
-        assert set(counts.values()) == {int(2.0 * RATE_HZ) + 1}, counts   # no foreign message
+        ticks = {n for t, n in counts.items() if t != "/clock"}
+        assert ticks == {int(2.0 * RATE_HZ) + 1}, counts               # no foreign message
+        assert_contiguous_ticks(bag)                                   # nor on /clock
         data = read_bag(bag)
         with open(tmp_path / f"sim{i}.csv") as fh:
             sim = list(csv.DictReader(fh))

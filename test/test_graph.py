@@ -104,7 +104,9 @@ def test_bag_has_every_topic_and_opens_with_mcap(stepped_bags):
     assert set(counts) == expected
     ticks = counts[eye_topic()]
     assert ticks == 8.0 * 200 + 1
-    assert all(n == ticks for n in counts.values()), counts      # stepped: nothing lost
+    assert all(n == ticks for t, n in counts.items() if t != "/clock"), counts  # nothing lost
+    clock = [m.clock.sec + m.clock.nanosec * 1e-9 for _, m in read_bag(bag, ["/clock"])["/clock"]]
+    assert clock[0] >= 0 and np.all(np.diff(clock) > 0) and clock[-1] == 8.0   # released sim time
     seen = {}
     for path in sorted(bag.glob("*.mcap")):
         with open(path, "rb") as fh:

@@ -57,14 +57,23 @@ def all_blocks(config: Config) -> list:
     return [cns_block(config)] + plant_blocks(config)
 
 
+def progress_topics(config: Config) -> list:
+    """One output topic per block, the first: a node publishes all its outputs of a tick
+    in one callback, so the conductor that hears these knows how far every node got."""
+    return [next(iter(b.outputs.values())).topic for b in all_blocks(config)]
+
+
 def subscriber_counts(config: Config, recorder: bool) -> dict:
-    """Subscriptions each output topic has in the full graph: its consumers, the
-    conductor (the barrier hears every output) and, when recording, the recorder."""
+    """Subscriptions each output topic has in the full graph: its consumers, in stepped
+    mode the conductor on the progress topics and, when recording, the recorder."""
     blocks = all_blocks(config)
-    counts = {p.topic: 1 + int(recorder) for b in blocks for p in b.outputs.values()}
+    counts = {p.topic: int(recorder) for b in blocks for p in b.outputs.values()}
     for b in blocks:
         for port in b.inputs.values():
             counts[port.topic] += 1
+    if config.run["mode"] == "stepped":
+        for topic in progress_topics(config):
+            counts[topic] += 1
     return counts
 
 

@@ -51,6 +51,9 @@ RUN = {
     "discovery_range": Field(str, "LOCALHOST", "", "ROS_AUTOMATIC_DISCOVERY_RANGE for the "
                              "graph", one_of("LOCALHOST", "SUBNET", "OFF", "SYSTEM_DEFAULT"),
                              "LOCALHOST|SUBNET|OFF|SYSTEM_DEFAULT"),
+    "ticks_in_flight": Field(int, 8, "ticks", "stepped: ticks the conductor releases ahead of "
+                             "the slowest node (1: lockstep); the results are the same for any "
+                             "value, only the speed differs", positive, ">= 1"),
     "discovery_timeout_s": Field(float, 20.0, "s", "give up if the graph is not matched by then",
                                  positive, "> 0"),
     "split_s": Field(float, 0.5, "s", "recorder: close a bag file every split_s (wall) so a "

@@ -4,11 +4,12 @@ Both modes: the node subscribes to /clock only once every publisher has matched 
 subscriptions the graph has for its topic (a sample written before a reader matched would
 be lost to it), and the conductor starts only when every /clock subscriber is there.
 
-* **stepped** — tick k is due when /clock delivers its (k+1)-th
-  message, and runs once the messages of tick k − 1 have arrived on every input (one FIFO per input: each topic
-  carries exactly one message per tick, reliable and in order). Outputs are stamped with
-  sim time k·dt. The conductor releases tick k + 1 when it has heard every output of
-  tick k, so the run equals the offline simulator's to the bit.
+* **stepped** — /clock carries the sim time released so far; tick k is due once it has
+  reached k·dt, and runs once the messages of tick k − 1 have arrived on every input (one
+  FIFO per input: each topic carries exactly one message per tick, reliable and in
+  order). Outputs are stamped with sim time k·dt. However far the conductor releases
+  ahead, every tick reads the same inputs, so the run equals the offline simulator's to
+  the bit.
 * **realtime** — the first /clock message (the conductor's start signal) starts a
   wall-clock timer at the configured rate that steps the block on the latest value of
   every input (zero-order hold); before every input has arrived it republishes its
@@ -24,6 +25,7 @@ import math
 from collections import deque
 
 from builtin_interfaces.msg import Time
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
@@ -37,6 +39,13 @@ STEPPED_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=Reliability
 REALTIME_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                           reliability=ReliabilityPolicy.RELIABLE)
 CLOCK_TOPIC = "/clock"
+
+# No QoS-event handlers (rclpy adds two per publisher and subscription by default, to log
+# an incompatible QoS or type): each is one more entity in every wait of the executor,
+# ≈ 25 % of a stepped tick. A mismatch leaves its topic unmatched, and the conductor names
+# the unmatched topics after run.discovery_timeout_s.
+QUIET_PUBLISHER = {"event_callbacks": PublisherEventCallbacks(use_default_callbacks=False)}
+QUIET_SUBSCRIPTION = {"event_callbacks": SubscriptionEventCallbacks(use_default_callbacks=False)}
 
 
 def qos_for(mode: str) -> QoSProfile:
@@ -94,7 +103,8 @@ class BlockNode(Node):
         self.tick = 0
         self.malformed = 0
         qos = qos_for(mode)
-        self._pubs = {key: (port, self.create_publisher(message_type(port.kind), port.topic, qos))
+        self._pubs = {key: (port, self.create_publisher(message_type(port.kind), port.topic, qos,
+                                                        **QUIET_PUBLISHER))
                       for key, port in block.outputs.items()}
         self._unmatched = [(pub, expected.get(port.topic, 0)) for port, pub in self._pubs.values()]
         self._inbox = {key: deque() for key in block.inputs}
@@ -102,8 +112,8 @@ class BlockNode(Node):
         for key, port in block.inputs.items():
             self.create_subscription(message_type(port.kind), port.topic,
                                      lambda msg, key=key, kind=port.kind: self._on_input(key, kind, msg),
-                                     qos)
-        self._ticks_due = 0
+                                     qos, **QUIET_SUBSCRIPTION)
+        self._released = -1                              # the last tick /clock released
         self._match_timer = self.create_timer(0.01, self._subscribe_clock_when_matched)
         return self
 
@@ -115,7 +125,8 @@ class BlockNode(Node):
         if self._unmatched:
             return
         self.destroy_timer(self._match_timer)
-        self._clock_sub = self.create_subscription(Clock, CLOCK_TOPIC, self._on_clock, STEPPED_QOS)
+        self._clock_sub = self.create_subscription(Clock, CLOCK_TOPIC, self._on_clock, STEPPED_QOS,
+                                                   **QUIET_SUBSCRIPTION)
 
     def _on_input(self, key, kind, msg):
         value = from_message(kind, msg)
@@ -138,11 +149,11 @@ class BlockNode(Node):
             self.destroy_subscription(self._clock_sub)
             self.create_timer(self.dt, self._on_timer)
             return
-        self._ticks_due += 1
+        self._released = round((msg.clock.sec * 1_000_000_000 + msg.clock.nanosec) / (self.dt * 1e9))
         self._advance()
 
     def _advance(self):
-        while self._ticks_due and (self.tick == 0 or all(self._inbox.values())):
+        while self.tick <= self._released and (self.tick == 0 or all(self._inbox.values())):
             if self.tick == 0:
                 outputs = self.block.initial_outputs(self.state)
             else:
@@ -150,7 +161,6 @@ class BlockNode(Node):
                 self.state, outputs = self.block.step(self.state, inputs, self.dt)
             self._publish(outputs, sim_stamp(self.tick, self.dt))
             self.tick += 1
-            self._ticks_due -= 1
 
     def _on_timer(self):
         if self.tick and len(self._latest) == len(self._inbox):

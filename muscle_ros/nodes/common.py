@@ -44,11 +44,15 @@ def declare_config(node):
 
 ACK_BUDGET_S = 1.0
 """How long an exiting process waits for its readers to acknowledge its samples."""
+DRAIN_BUDGET_S = 2.0
+"""How long a node with ``request_stop`` may take to wind down after a signal."""
 
 
 def spin(make_nodes, argv=None) -> int:
-    """rclpy.init with our own SIGINT/SIGTERM handling; spin ``make_nodes()`` until a
-    signal; destroy nodes and shut down in ``finally``. Exit code 2 on a ConfigError."""
+    """rclpy.init with our own SIGINT/SIGTERM handling; spin ``make_nodes()`` until one
+    is ``finished`` or a signal — then nodes with a ``request_stop()`` get up to
+    DRAIN_BUDGET_S to finish (the conductor completes the ticks it released); destroy
+    nodes and shut down in ``finally``. Exit code 2 on a ConfigError."""
     rclpy.init(args=sys.argv if argv is None else argv,
                signal_handler_options=SignalHandlerOptions.NO)
     stop = []
@@ -60,7 +64,17 @@ def spin(make_nodes, argv=None) -> int:
         executor = SingleThreadedExecutor()
         for node in nodes:
             executor.add_node(node)
-        while not stop and rclpy.ok() and not any(getattr(n, "finished", False) for n in nodes):
+        draining = [n for n in nodes if hasattr(n, "request_stop")]
+        deadline = None
+        while rclpy.ok() and not any(getattr(n, "finished", False) for n in nodes):
+            if stop and deadline is None:
+                if not draining:
+                    break
+                for node in draining:
+                    node.request_stop()
+                deadline = time.monotonic() + DRAIN_BUDGET_S
+            elif deadline is not None and time.monotonic() > deadline:
+                break
             executor.spin_once(timeout_sec=0.05)
         return 0
     except ConfigError as err:

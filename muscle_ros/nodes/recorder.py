@@ -33,6 +33,7 @@ from functools import partial
 
 import rclpy
 from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -63,7 +64,9 @@ class Recorder(Node):
         classes = {name: message_class(msgtype) for name, msgtype in topics.items()}
         self._writer = BagWriter(bag_dir, topics, split_seconds)
         for name, cls in classes.items():
-            self.create_subscription(cls, name, partial(self._on_message, name), QOS, raw=True)
+            self.create_subscription(cls, name, partial(self._on_message, name), QOS, raw=True,
+                                     event_callbacks=SubscriptionEventCallbacks(
+                                         use_default_callbacks=False))   # see block_node
         self.create_timer(min(SPLIT_CHECK_SECONDS, split_seconds), self._writer.split_if_due,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
 
