@@ -277,6 +277,28 @@ def test_sanitize_rejects_non_finite_and_clamps_out_of_range():
     assert state.counters.length_clipped == 2
 
 
+def test_cns_rejects_non_finite_target_and_rates():
+    from muscle_ros.graph.build import cns_block
+    from muscle_ros.graph.schema import load
+    cns = cns_block(load(REPO / "config/oculomotor.yaml"))
+    state = cns.initial_state()
+    resting = dict(zip(cns.inputs, state.held))
+    assert cns.decode(resting, 0.0) == (pytest.approx(0.0, abs=1e-12), 2)   # θ̂(θ(0)) = θ(0)
+    good = dict(resting, target=0.05)
+    clean, _ = cns.step(state, good, DT)
+    for bad in ({"target": math.nan}, {"target": math.inf},
+                {key: -math.inf for key in cns.inputs if key != "target"}):
+        state = cns.initial_state()
+        state, _ = cns.step(state, good, DT)
+        for _ in range(5):
+            state, out = cns.step(state, dict(good, **bad), DT)
+            assert finite(list(out.values())) and math.isfinite(state.integral)
+        assert state.counters.rejected == 5 * len(bad)
+    first, _ = cns.step(cns.initial_state(), dict(good, target=math.nan), DT)
+    assert first.counters.rejected == 1 and first.integral == 0.0    # held θ* = θ(0): no error
+    assert clean.counters == Counters()
+
+
 # --------------------------------------------------------------------------------------
 # 1. bad α and γ from the controller (and a bad JointState) in realtime mode
 

@@ -22,6 +22,11 @@ towards 120 pps (Table 3 and the identified fit alike), so a stronger drive pull
 (at 120 pps the reachable angle drops from 0.09 to 0.04 rad). The integral is frozen while
 every command is clipped (anti-windup). The decoder ignores the small velocity terms
 K_L̇ L̇; at fixation the estimate is exact. Tuning and measurements: docs/control.md.
+
+Bad input (docs/reliability.md): a NaN or ±inf target or II rate is rejected — the last
+valid value is used instead (before any, the target θ(0) and the II rate of a resting
+eye at θ(0)) — and counted in ``CnsState.counters``; one such sample would otherwise make
+the integral NaN for good.
 """
 from __future__ import annotations
 
@@ -30,7 +35,7 @@ from typing import NamedTuple
 
 from ..models.domain import ALPHA_RANGE
 from ..models.spindle import SpindleIIParams
-from .blocks import SCALAR, TARGET_TOPIC, Port, muscle_topics
+from .blocks import SCALAR, TARGET_TOPIC, Counters, Port, muscle_topics
 
 
 class CnsState(NamedTuple):
@@ -38,6 +43,8 @@ class CnsState(NamedTuple):
     estimate: float       # low-passed θ̂ [rad]
     integral: float       # ∫ e dt [rad·s]
     unseen: int           # ticks since a muscle last passed the gate
+    held: tuple           # last valid value of every input, in CnsBlock.inputs order
+    counters: Counters    # non-finite inputs rejected
 
 
 class CnsBlock:
@@ -76,7 +83,20 @@ class CnsBlock:
         self.initial_angle = initial_angle
 
     def initial_state(self) -> CnsState:
-        return CnsState(self.initial_angle, self.initial_angle, 0.0, 0)
+        resting = {key: (offset - self.initial_angle) / scale
+                   for key, offset, scale, *_ in self.decoders}        # θ̂^hold = θ(0)
+        held = tuple(resting.get(key, self.initial_angle) for key in self.inputs)
+        return CnsState(self.initial_angle, self.initial_angle, 0.0, 0, held, Counters())
+
+    def _sanitized(self, inputs, state: CnsState):
+        """Non-finite inputs → the last valid ones, counted; → (inputs, held, counters)."""
+        values = tuple(inputs[key] for key in self.inputs)
+        if all(map(math.isfinite, values)):
+            return inputs, values, state.counters
+        held = tuple(v if math.isfinite(v) else last for v, last in zip(values, state.held))
+        bad = sum(not math.isfinite(v) for v in values)
+        return (dict(zip(self.inputs, held)), held,
+                state.counters._replace(rejected=state.counters.rejected + bad))
 
     def _commands(self, u: float) -> dict:
         out = {}
@@ -118,6 +138,7 @@ class CnsBlock:
         return best[1]
 
     def step(self, state: CnsState, inputs, dt):
+        inputs, held, counters = self._sanitized(inputs, state)
         decoded, kept = self.decode(inputs, state.decoded)
         unseen = 0 if kept else state.unseen + 1
         if unseen * dt > self.reacquire_s:
@@ -130,4 +151,4 @@ class CnsBlock:
         if abs(u) > self.headroom:                          # all clipped: freeze the integral
             integral = state.integral
             u = self.kp * error + self.ki * integral
-        return CnsState(decoded, estimate, integral, unseen), self._commands(u)
+        return CnsState(decoded, estimate, integral, unseen, held, counters), self._commands(u)
