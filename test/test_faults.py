@@ -447,7 +447,7 @@ def test_extreme_angles_clip_lengths_and_count(tmp_path, spawn, env):
 # 3. bad configuration: exit 2, one message naming file and key, nothing started
 
 BAD_CONFIGS = {
-    "malformed_yaml": ("run:\n  mode: stepped\n rate_hz: 3\n", [], "malformed YAML"),
+    "malformed_yaml": ("run:\n  mode: stepped\n rate_hz: 3\n", [], ":3:2: malformed YAML: "),
     "unknown_key": ("run:\n  rate: 200\n", [], "run.rate: unknown key"),
     "wrong_type": ("eye:\n  inertia: heavy\n", [], "eye.inertia: expected float, got 'heavy'"),
     "negative_inertia": ("eye:\n  inertia: -1.0\n", [], "eye.inertia: -1.0 is not > 0"),
@@ -479,11 +479,9 @@ def test_bad_config_exits_2_and_starts_nothing(tmp_path, env, case):
     assert proc.returncode == 2, out
     assert not children
     lines = out.splitlines()
-    assert lines[0].startswith(f"error: {config}: ") and message in lines[0], out
-    if case == "malformed_yaml":             # PyYAML's message: several lines, with the line
-        assert "line 3, column 2" in out
-    else:
-        assert len(lines) == 1, out
+    assert re.match(rf"error: {re.escape(str(config))}(:\d+:\d+)?: ", lines[0]), out
+    assert message in lines[0], out
+    assert len(lines) == 1, out
     assert not bag.exists() and not any(Path(env["TMPDIR"]).iterdir())
 
 

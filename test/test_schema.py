@@ -52,7 +52,7 @@ def test_missing_and_malformed_files(tmp_path):
         load(tmp_path / "missing.yaml")
     bad = tmp_path / "bad.yaml"
     bad.write_text("run: [unclosed\n")
-    with pytest.raises(ConfigError, match=r"bad\.yaml: malformed YAML"):
+    with pytest.raises(ConfigError, match=r"bad\.yaml:2:1: malformed YAML: [^\n]+$"):
         load(bad)
 
 

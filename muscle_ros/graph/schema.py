@@ -225,8 +225,11 @@ def load(path) -> Config:
         raise ConfigError(f"{path}: cannot read: {err.strerror}") from None
     try:
         data = yaml.safe_load(text)
-    except yaml.YAMLError as err:
-        raise ConfigError(f"{path}: malformed YAML: {err}") from None
+    except yaml.YAMLError as err:                       # one line: FILE:LINE:COLUMN
+        mark = getattr(err, "problem_mark", None)
+        where = f":{mark.line + 1}:{mark.column + 1}" if mark is not None else ""
+        problem = getattr(err, "problem", None) or str(err).splitlines()[0]
+        raise ConfigError(f"{path}{where}: malformed YAML: {problem}") from None
     return validate(data, str(path))
 
 
