@@ -11,7 +11,8 @@ Layout, as ``ros2 bag record --max-bag-duration`` writes it::
 first message after a split and closes it ``split_seconds`` (wall clock) later, at
 the next `BagWriter.split_if_due` or `BagWriter.write` call.  After every close
 it rewrites ``metadata.yaml`` atomically (temporary file + ``os.replace``) so that
-it lists exactly the closed files; the open file is never listed.  Every file
+it lists exactly the closed files (each file's entry rendered once: a split costs the
+same after hours of recording); the open file is never listed.  Every file
 holds the schema and channel of every topic, with ``offered_qos_profiles`` empty
 (``ros2 bag play`` then offers reliable, volatile, keep-last 10).  A bag closed
 without any message gets one empty file, so that it carries the type definitions
@@ -164,10 +165,57 @@ def bag_metadata(topics: dict[str, Topic], files: list[FileInfo]) -> dict:
     }}
 
 
-def _write_metadata(bag_dir: Path, topics: dict[str, Topic], files: list[FileInfo]) -> None:
+def _write_metadata(bag_dir: Path, text: str) -> None:
     tmp = bag_dir / 'metadata.yaml.tmp'
-    tmp.write_text(yaml.safe_dump(bag_metadata(topics, files), sort_keys=False))
+    tmp.write_text(text)
     os.replace(tmp, bag_dir / 'metadata.yaml')
+
+
+def _list_items(key: str, item) -> str:
+    """The lines ``yaml.safe_dump`` writes for one list item under ``key`` in the bag."""
+    text = yaml.safe_dump({'rosbag2_bagfile_information': {key: [item]}}, sort_keys=False)
+    return text.split('\n', 2)[2]
+
+
+class _Metadata:
+    """``metadata.yaml`` of a bag being written, file by file: the text of
+    ``yaml.safe_dump(bag_metadata(topics, files))``, but each closed file's entries are
+    rendered once and the totals kept, so that a split costs O(topics), not O(files)."""
+
+    def __init__(self, topics: dict[str, Topic]):
+        self.topics = topics
+        self.counts = dict.fromkeys(topics, 0)
+        self.start_ns: int | None = None
+        self.end_ns = 0
+        self._paths: list[str] = []
+        self._entries: list[str] = []
+
+    def add(self, info: FileInfo) -> None:
+        for name, n in info.counts.items():
+            self.counts[name] += n
+        if info.message_count:
+            self.start_ns = info.start_ns if self.start_ns is None else min(self.start_ns,
+                                                                            info.start_ns)
+            self.end_ns = max(self.end_ns, info.end_ns)
+        self._paths.append(_list_items('relative_file_paths', info.path))
+        entry = bag_metadata(self.topics, [info])['rosbag2_bagfile_information']['files'][0]
+        self._entries.append(_list_items('files', entry))
+
+    def text(self) -> str:
+        data = bag_metadata(self.topics, [])
+        info = data['rosbag2_bagfile_information']
+        start = self.start_ns or 0
+        info['duration']['nanoseconds'] = self.end_ns - start if self.start_ns is not None else 0
+        info['starting_time']['nanoseconds_since_epoch'] = start
+        info['message_count'] = sum(self.counts.values())
+        for entry in info['topics_with_message_count']:
+            entry['message_count'] = self.counts[entry['topic_metadata']['name']]
+        text = yaml.safe_dump(data, sort_keys=False)
+        if self._paths:
+            text = text.replace('\n  relative_file_paths: []\n',
+                                '\n  relative_file_paths:\n' + ''.join(self._paths), 1)
+            text = text.replace('\n  files: []\n', '\n  files:\n' + ''.join(self._entries), 1)
+        return text
 
 
 class BagWriter:
@@ -187,13 +235,14 @@ class BagWriter:
         self.split_seconds = split_seconds
         self._topics = topics_from_types(topics)
         self._files: list[FileInfo] = []
+        self._metadata = _Metadata(self._topics)
         self._current: _McapFile | None = None
         self._opened_at = 0.0
         self._last_ns = 0
         self._closed = False
         self.counts: dict[str, int] = dict.fromkeys(topics, 0)
         self.path.mkdir(parents=True)
-        _write_metadata(self.path, self._topics, self._files)
+        _write_metadata(self.path, self._metadata.text())
 
     def write(self, topic: str, data: bytes, t_ns: int) -> None:
         """Record the serialized (CDR) message `data` received at `t_ns` (ns since epoch)."""
@@ -239,7 +288,8 @@ class BagWriter:
     def _close_current(self) -> None:
         current, self._current = self._current, None
         self._files.append(current.close())
-        _write_metadata(self.path, self._topics, self._files)
+        self._metadata.add(self._files[-1])
+        _write_metadata(self.path, self._metadata.text())
 
     def __enter__(self) -> BagWriter:
         return self
@@ -340,7 +390,7 @@ def recover(bag_dir: str | os.PathLike) -> dict:
             topics.setdefault(name, topic)
         files.append(read[1])
     (path / 'metadata.yaml.tmp').unlink(missing_ok=True)
-    _write_metadata(path, topics, files)
+    _write_metadata(path, yaml.safe_dump(bag_metadata(topics, files), sort_keys=False))
     counts = {name: sum(f.counts.get(name, 0) for f in files) for name in topics}
     return {'bag': str(path), 'files': [f.path for f in files], 'salvaged': salvaged,
             'dropped': dropped, 'counts': counts}

@@ -312,3 +312,20 @@ def test_recover_salvages_truncated_and_drops_unreadable(tmp_path):
 
 if __name__ == '__main__':
     sys.exit(pytest.main([__file__, '-q']))
+
+
+def test_incremental_metadata_is_the_full_dump():
+    """A split renders only the new file's entries; the text is the full dump's."""
+    from muscle_ros.bag import FileInfo, _Metadata, bag_metadata, topics_from_types
+    topics = topics_from_types(TOPICS)
+    rng = random.Random(3)
+    metadata, files = _Metadata(topics), []
+    assert metadata.text() == yaml.safe_dump(bag_metadata(topics, files), sort_keys=False)
+    t = 1_700_000_000_000_000_000
+    for i in range(40):
+        counts = {name: rng.choice([0, 0, rng.randint(1, 500)]) for name in topics}
+        start, t = t, t + rng.randint(0, 10**9)
+        files.append(FileInfo(f'bag_{i}.mcap', start if any(counts.values()) else 0,
+                              t if any(counts.values()) else 0, counts))
+        metadata.add(files[-1])
+        assert metadata.text() == yaml.safe_dump(bag_metadata(topics, files), sort_keys=False)
