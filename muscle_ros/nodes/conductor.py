@@ -84,6 +84,12 @@ class Conductor(Node):
         self.started_at = time.monotonic()
         self.get_logger().info(f"graph matched: {len(self.expected_subscribers)} topics; {self.mode} run "
                                f"of {self.config.run['duration_s']} s")
+        crowded = {t: n for t in [*self.expected_subscribers, CLOCK_TOPIC]
+                   if (n := self.count_publishers(t)) > 1}
+        if crowded:                             # e.g. a second graph on this ROS_DOMAIN_ID
+            self.get_logger().warning(
+                f"topics with more than the graph's one publisher: {crowded} — another graph "
+                f"on ROS_DOMAIN_ID? (its messages mix in; a stepped run can stall)")
         if self.mode == "stepped":
             self._release_ahead(done=0)
         else:
