@@ -66,11 +66,6 @@ def _bag(args):
     return 0
 
 
-def _bench(args):
-    from .tools.bench import main as bench_main
-    return bench_main(args.args)
-
-
 def _config(args):
     from .graph.schema import ConfigError, load, parameter_table
     if args.table:
@@ -121,12 +116,15 @@ def parser() -> argparse.ArgumentParser:
     cfg.set_defaults(run=_config)
     bench = sub.add_parser("bench", add_help=False,
                            help="what the loop costs, against floors measured in the same run")
-    bench.add_argument("args", nargs=argparse.REMAINDER)
-    bench.set_defaults(run=_bench)
+    bench.add_argument("args", nargs=argparse.REMAINDER, help="see muscle-ros bench --help")
     return p
 
 
 def main(argv=None):
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv[:1] == ["bench"]:             # its own options (argparse.REMAINDER drops them)
+        from .tools.bench import main as bench_main
+        raise SystemExit(bench_main(argv[1:]))
     args = parser().parse_args(argv)
     raise SystemExit(args.run(args))
 
