@@ -285,8 +285,11 @@ def up(config_path, mode=None, duration=None, record=None, controller=None, layo
     if bad:
         log(f"bad input handled (docs/reliability.md): {json.dumps(bad)}")
     summary = conductor.json_line()
+    rates = [r["rate_hz"] for r in reports if r.get("rate_hz")]
     if summary and summary.get("mode") == "realtime":
-        log(f"done: {summary['wall_s']:.2f} s wall")
+        log(f"done: {summary['wall_s']:.2f} s wall"
+            + (f"; the nodes stepped at {min(rates):.0f}–{max(rates):.0f} Hz of the "
+               f"{config.run['rate_hz']:g} Hz requested" if rates else ""))
     elif summary:
         log(f"done: {summary['ticks']} ticks in {summary['wall_s']:.2f} s wall")
     if recorder is not None:

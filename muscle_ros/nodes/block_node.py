@@ -20,8 +20,8 @@ mode (a late message is superseded; drops are counted by the recorder's totals).
 """
 from __future__ import annotations
 
-import json
 import math
+import time
 from collections import deque
 
 from builtin_interfaces.msg import Time
@@ -171,6 +171,9 @@ class BlockNode(Node):
         self.tick += 1
 
     def _publish(self, outputs, stamp):
+        self._last_publish = time.monotonic()
+        if self._first_publish is None:
+            self._first_publish = self._last_publish
         self._check_counters()
         for key, (port, pub) in self._pubs.items():
             pub.publish(to_message(port.kind, outputs[key], port.topic, stamp))
@@ -180,6 +183,7 @@ class BlockNode(Node):
     # publish: one identity test, Counters only change by _replace); the exit report is
     # printed by nodes.common.spin once the readers acknowledged what was published.
     _reported_counters = None
+    _first_publish = _last_publish = None          # time.monotonic() of the ticks' publish
 
     def _check_counters(self):
         counters = getattr(self.state, "counters", None)
@@ -197,9 +201,12 @@ class BlockNode(Node):
             f"(last valid value held); {self.malformed} so far", throttle_duration_sec=1.0)
 
     def fault_report(self) -> dict:
-        """{"node", "counters", "malformed", "published"}: bad input handled, messages sent."""
+        """{"node", "counters", "malformed", "published", "rate_hz"}: bad input handled,
+        messages sent, ticks per wall second from the first publish to the last."""
         counters = getattr(self.state, "counters", None)
+        span = (self._last_publish - self._first_publish) if self.tick > 1 else 0.0
         return {"node": self.get_name(),
                 "counters": counters._asdict() if counters is not None else {},
                 "malformed": self.malformed,
-                "published": {port.topic: self.tick for port in self.block.outputs.values()}}
+                "published": {port.topic: self.tick for port in self.block.outputs.values()},
+                "rate_hz": (self.tick - 1) / span if span > 0 else None}

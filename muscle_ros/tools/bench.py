@@ -64,13 +64,14 @@ MUSCLE_COUNTS = (2, 6, 12, 24)
 HELD = 0.99                       # a rate is held at ≥ 99 % of the requested one
 
 FULL = dict(points=1_000_000, model_repeats=7, scalar_calls=50_000, offline_s=30.0,
-            offline_repeats=3, rates=(250.0, 500.0, 1000.0, 2000.0), adaptive=False,
+            offline_repeats=3, rates=(100.0, 150.0, 200.0, 250.0, 333.0, 500.0, 1000.0),
+            adaptive=False,
             rt_warmup_s=1.0, rt_window_s=5.0, loop_pulses=30, loop_period_s=0.5, stepped_s=15.0, stepped_repeats=3,
             scaling=MUSCLE_COUNTS, scaling_offline_s=5.0, scaling_stepped_ticks=1000,
-            scaling_bare=True, single_rates=(1000.0, 2000.0),
+            scaling_bare=True, single_rates=(250.0, 500.0, 1000.0),
             loop_extra_rates=(250.0,))
 QUICK = dict(points=1_000_000, model_repeats=3, scalar_calls=20_000, offline_s=3.0,
-             offline_repeats=1, rates=(1000.0, 250.0), adaptive=True, rt_warmup_s=0.5,
+             offline_repeats=1, rates=(1000.0, 500.0, 250.0, 100.0), adaptive=True, rt_warmup_s=0.5,
              rt_window_s=1.5, loop_pulses=5, loop_period_s=0.3, stepped_s=3.0, stepped_repeats=1, scaling=(2, 6),
              scaling_offline_s=2.0, scaling_stepped_ticks=300, scaling_bare=False,
              single_rates=(), loop_extra_rates=())
@@ -380,41 +381,74 @@ class Bench:
         self.procs.stop([probe])
         return result
 
-    def realtime_graph(self, config: Path, rate: float, muscles, layout="processes") -> dict:
-        bring = self.bringup(config, "--mode", "realtime", "--rate", rate, "--duration", 3600,
+    def _cpu_window(self, pids_of) -> float:
+        """CPU % of ``pids_of()`` over rt_window_s, after rt_warmup_s."""
+        time.sleep(self.p["rt_warmup_s"])
+        pids = pids_of()
+        cpu0, t0 = cpu_seconds(pids), time.monotonic()
+        time.sleep(self.p["rt_window_s"])
+        return 100 * (cpu_seconds(pids) - cpu0) / (time.monotonic() - t0), len(pids)
+
+    def realtime_graph(self, config: Path, rate: float, layout="processes") -> dict:
+        """The graph for rt_warmup_s + rt_window_s, no probe: every node's own rate (its
+        ticks per wall second, from its exit report), the slowest one is the graph's."""
+        run_s = self.p["rt_warmup_s"] + self.p["rt_window_s"] + 0.5
+        bring = self.bringup(config, "--mode", "realtime", "--rate", rate, "--duration", run_s,
                              "--layout", layout)
+        try:
+            line = bring.stdout.readline()
+            match = re.search(r"logs in (\S+)", line)
+            if not match:
+                return {"error": f"bring-up: {line.strip()}"}
+            run_dir = Path(match.group(1))
+            deadline = time.monotonic() + 90.0
+            while not any("graph matched" in f.read_text(errors="replace")
+                          for f in run_dir.glob("*.log")):
+                if time.monotonic() > deadline or bring.poll() is not None:
+                    return {"error": f"graph not started (log {run_dir})"}
+                time.sleep(0.05)
+            cpu, processes = self._cpu_window(lambda: children_of(bring.pid))
+            out, _ = bring.communicate(timeout=120.0)
+        finally:
+            self.procs.stop([bring], grace=20.0)
+        rates = {}
+        for f in run_dir.glob("*.out"):
+            for line in f.read_text(errors="replace").splitlines():
+                if line.startswith('{"node"'):
+                    report = json.loads(line)
+                    rates[report["node"]] = report["rate_hz"]
+        shutil.rmtree(run_dir, ignore_errors=True)
+        if bring.returncode != 0 or not rates or None in rates.values():
+            return {"error": f"bring-up exit {bring.returncode}: {(out or '').strip()[-300:]}"}
+        return {"rate_hz_requested": rate, "rate_hz": min(rates.values()),
+                "node_rate_hz": rates, "cpu_percent_total": cpu, "processes": processes}
+
+    def realtime_hops(self, config: Path, rate: float) -> dict:
+        """Publish → receive on every topic of the graph, at a probe process."""
+        bring = self.bringup(config, "--mode", "realtime", "--rate", rate, "--duration", 3600)
         from ..graph.build import all_blocks
         from ..graph.schema import load
         topics = [(p.topic, p.kind) for b in all_blocks(load(config)) for p in b.outputs.values()]
-        marks = {}
-
-        def window():
-            marks["pids"] = children_of(bring.pid)
-            marks["cpu0"], marks["t0"] = cpu_seconds(marks["pids"]), time.monotonic()
-        result = self._probe(topics, rate, on_window=window)
-        if "t0" in marks and "error" not in result:
-            result["cpu_percent_total"] = 100 * ((cpu_seconds(marks["pids"]) - marks["cpu0"])
-                                                 / (time.monotonic() - marks["t0"]))
-            result["processes"] = len(marks["pids"])
+        result = self._probe(topics, rate)
         self.procs.stop([bring], grace=20.0)
         return result
 
     def realtime_ring(self, k: int, rate: float) -> dict:
+        """A bare ring of ``k`` processes on ``rate`` timers, no probe: the slowest's rate
+        over the last rt_window_s (when every member runs), and the CPU over the same."""
+        outs = [self.workdir / f"ring{i}.{time.monotonic_ns()}.json" for i in range(k)]
         ring = [self.procs.worker("ring", "--index", i, "--size", k, "--rate", rate,
+                                  "--window", self.p["rt_window_s"], "--out", outs[i],
                                   stdout=subprocess.DEVNULL)
                 for i in range(k)]
-        topics = [(f"/bench/ring{i}", "scalar") for i in range(k)]
-        marks = {}
-
-        def window():
-            marks["cpu0"], marks["t0"] = cpu_seconds(p.pid for p in ring), time.monotonic()
-        result = self._probe(topics, rate, on_window=window)
-        if "t0" in marks and "error" not in result:
-            result["cpu_percent_total"] = 100 * ((cpu_seconds(p.pid for p in ring)
-                                                  - marks["cpu0"]) / (time.monotonic()
-                                                                      - marks["t0"]))
+        time.sleep(1.0 + 0.5 * k)                         # import + discovery on 2 cores
+        cpu, _ = self._cpu_window(lambda: [p.pid for p in ring])
         self.procs.stop(ring)
-        return result
+        rates = [json.loads(f.read_text())["rate_hz"] if f.exists() else None for f in outs]
+        if None in rates:
+            return {"error": f"a ring node gave no rate: {rates}"}
+        return {"rate_hz_requested": rate, "rate_hz": min(rates), "node_rate_hz": rates,
+                "cpu_percent_total": cpu, "processes": k}
 
     def realtime_ping(self, rate: float) -> dict:
         ping = self.procs.worker("ping", "--rate", rate,
@@ -446,23 +480,32 @@ class Bench:
             out["rates_hz"].append(rate)
             if not (p["adaptive"] and graph_held):
                 self.log(f"  realtime graph at {rate:g} Hz")
-                g = self.realtime_graph(config, rate, muscles)
+                g = self.realtime_graph(config, rate)
                 out["graph"][f"{rate:g}"] = g
                 processes = g.get("processes", processes)
-                graph_held = _held(g, "/eye/joint_states", rate)
+                graph_held = _held(g, rate)
             k = processes or (3 + 2 * len(muscles))
             if not (p["adaptive"] and ring_held):
                 self.log(f"  bare ring of {k} at {rate:g} Hz")
                 b = self.realtime_ring(k, rate)
                 out["bare_ring"][f"{rate:g}"] = b
-                ring_held = _held(b, f"/bench/ring{k - 1}", rate)
+                ring_held = _held(b, rate)
         for rate in p["single_rates"]:
             self.log(f"  realtime graph at {rate:g} Hz, single process")
             out.setdefault("graph_single", {})[f"{rate:g}"] = self.realtime_graph(
-                config, rate, muscles, layout="single")
+                config, rate, layout="single")
         out["processes"] = processes
+        self.log("  hops at 1 kHz: graph with a probe on every topic")
+        out["hops"] = self.realtime_hops(config, 1000.0)
         self.log("  bare ping at 1 kHz")
         out["bare_ping"] = self.realtime_ping(1000.0)
+        held_rate = max([float(r) for r, res in out["graph"].items() if _held(res, float(r))],
+                        default=None)
+        if held_rate:                         # where the graph keeps up: transport, not queues
+            self.log(f"  hops at {held_rate:g} Hz (held): graph, bare ping")
+            out["hops_held"] = {"rate_hz": held_rate,
+                                "graph": self.realtime_hops(config, held_rate),
+                                "bare_ping": self.realtime_ping(held_rate)}
         self.log("  loop probe at 1 kHz")
         out["loop"] = self.realtime_loop(config, 1000.0, muscles, p["loop_pulses"])
         for rate in p["loop_extra_rates"]:
@@ -470,21 +513,27 @@ class Bench:
             out.setdefault("loop_at", {})[f"{rate:g}"] = self.realtime_loop(
                 config, rate, muscles, p["loop_pulses"])
 
-        def held(runs, topic):
-            ok = [float(r) for r, res in runs.items() if _held(res, topic, float(r))]
+        def held(runs):
+            ok = [float(r) for r, res in runs.items() if _held(res, float(r))]
             return max(ok) if ok else 0.0
-        out["max_rate_hz"] = held(out["graph"], "/eye/joint_states")
-        k = processes or 7
-        out["bare_max_rate_hz"] = held(out["bare_ring"], f"/bench/ring{k - 1}")
+        out["max_rate_hz"] = held(out["graph"])
+        out["bare_max_rate_hz"] = held(out["bare_ring"])
         if "graph_single" in out:
-            out["single_process_max_rate_hz"] = held(out["graph_single"], "/eye/joint_states")
-        g1k = out["graph"].get("1000", {})
-        if "error" not in g1k and g1k:
-            hops = [h for t in g1k["topics"].values() for h in t.get("hops_ms", [])]
-            out["hop_topics"] = len(g1k["topics"])
+            out["single_process_max_rate_hz"] = held(out["graph_single"])
+        hops_run = out["hops"]
+        if "error" not in hops_run:
+            hops = [h for t in hops_run["topics"].values() for h in t.get("hops_ms", [])]
+            out["hop_topics"] = len(hops_run["topics"])
             out["hop_p50_ms"], out["hop_p99_ms"] = percentile(hops, 50), percentile(hops, 99)
             out["hop_samples"] = len(hops)
-            out["cpu_percent_total"] = g1k.get("cpu_percent_total")
+        out["cpu_percent_total"] = out["graph"].get("1000", {}).get("cpu_percent_total")
+        held_hops = out.get("hops_held", {})
+        for key, prefix in (("graph", "held_hop"), ("bare_ping", "held_bare_hop")):
+            res = held_hops.get(key, {"error": "not run"})
+            if "error" not in res:
+                hops = [h for t in res["topics"].values() for h in t.get("hops_ms", [])]
+                out[f"{prefix}_p50_ms"], out[f"{prefix}_p99_ms"] = (percentile(hops, 50),
+                                                                   percentile(hops, 99))
         ping = out["bare_ping"]
         if "error" not in ping:
             hops = ping["topics"]["/bench/ping"]["hops_ms"]
@@ -493,8 +542,8 @@ class Bench:
         if "error" not in loop and loop.get("loops_ms"):
             out["loop_p50_ms"] = percentile(loop["loops_ms"], 50)
             out["loop_p99_ms"] = percentile(loop["loops_ms"], 99)
-        for runs in (out["graph"], out["bare_ring"], out.get("graph_single", {}),
-                     {"ping": out["bare_ping"]}):
+        for runs in ({"hops": out["hops"]}, {"ping": out["bare_ping"]},
+                     {k: v for k, v in held_hops.items() if k != "rate_hz"}):
             for res in runs.values():                   # keep the JSON small
                 hops = [h for t in res.get("topics", {}).values() for h in t.get("hops_ms", [])]
                 if hops:                                # pooled over the run's topics
@@ -618,8 +667,8 @@ class Bench:
         return out
 
 
-def _held(res: dict, topic: str, rate: float) -> bool:
-    return "error" not in res and res["topics"][topic]["rate_hz"] >= HELD * rate
+def _held(res: dict, rate: float) -> bool:
+    return "error" not in res and res["rate_hz"] >= HELD * rate
 
 
 def linear_fit(xs, ys):
@@ -664,8 +713,12 @@ def targets(res: dict) -> list:
             "≥ 1000 Hz or ≥ 0.9× bare", met)
         h, bh = rt.get("hop_p99_ms"), rt.get("bare_hop_p99_ms")
         if h is not None and bh is not None:
-            add("hop p99 ≤ 1.5× bare ping p99", f"{h:.3f} ms vs {bh:.3f} ms ({h / bh:.2f}×)",
-                "≤ 1.5×", h <= 1.5 * bh)
+            add("hop p99 ≤ 1.5× bare ping p99 (1 kHz requested)",
+                f"{h:.3f} ms vs {bh:.3f} ms ({h / bh:.2f}×)", "≤ 1.5×", h <= 1.5 * bh)
+        h, bh = rt.get("held_hop_p99_ms"), rt.get("held_bare_hop_p99_ms")
+        if h is not None and bh is not None:
+            add(f"hop p99 ≤ 1.5× bare ping p99 (at the held {rt['hops_held']['rate_hz']:g} Hz)",
+                f"{h:.3f} ms vs {bh:.3f} ms ({h / bh:.2f}×)", "≤ 1.5×", h <= 1.5 * bh)
     if st:
         for key, bare, label in (("step_ms_multiprocess", "bare_step_ms_multiprocess",
                                   "stepped, processes"),
@@ -710,17 +763,16 @@ def table(res: dict) -> str:
                   f"{o['step_us']:.1f} µs per step"]
     if rt:
         lines += [f"realtime ({rt.get('processes')} processes)",
-                  "  rate Hz    graph eye Hz  bare ring Hz  graph CPU %  ring CPU %  graph hop "
-                  "p50/p99 ms"]
+                  "  rate Hz   graph Hz (slowest node)  bare ring Hz  graph CPU %  ring CPU %"
+                  + ("  one process Hz" if "graph_single" in rt else "")]
         for r in sorted(rt["rates_hz"]):
             g, b = rt["graph"].get(f"{r:g}", {}), rt["bare_ring"].get(f"{r:g}", {})
-            ge = g.get("topics", {}).get("/eye/joint_states", {}).get("rate_hz")
-            k = rt.get("processes") or 7
-            be = b.get("topics", {}).get(f"/bench/ring{k - 1}", {}).get("rate_hz")
-            lines.append(f"  {r:7g}   {fmt(ge, '', 5):>12}  {fmt(be, '', 5):>12}  "
+            single = rt.get("graph_single", {}).get(f"{r:g}", {}).get("rate_hz")
+            lines.append(f"  {r:7g}   {fmt(g.get('rate_hz'), '', 4):>23}  "
+                         f"{fmt(b.get('rate_hz'), '', 4):>12}  "
                          f"{fmt(g.get('cpu_percent_total'), '', 3):>11}  "
-                         f"{fmt(b.get('cpu_percent_total'), '', 3):>10}  "
-                         f"{fmt(g.get('hop_p50_ms'))}/{fmt(g.get('hop_p99_ms'))}")
+                         f"{fmt(b.get('cpu_percent_total'), '', 3):>10}"
+                         + (f"  {fmt(single, '', 4):>14}" if "graph_single" in rt else ""))
         lines += [f"  max rate held (≥ 99 %): graph {fmt(rt.get('max_rate_hz'))} Hz, "
                   f"bare ring {fmt(rt.get('bare_max_rate_hz'))} Hz"
                   + (f"; graph in one process {fmt(rt.get('single_process_max_rate_hz'))} Hz"
@@ -728,6 +780,10 @@ def table(res: dict) -> str:
                   f"  hop p50/p99 at 1 kHz: graph {fmt(rt.get('hop_p50_ms'))}/"
                   f"{fmt(rt.get('hop_p99_ms'))} ms (all {rt.get('hop_topics')} topics), bare ping "
                   f"{fmt(rt.get('bare_hop_p50_ms'))}/{fmt(rt.get('bare_hop_p99_ms'))} ms",
+                  f"  hop p50/p99 at {fmt(rt.get('hops_held', {}).get('rate_hz'))} Hz (held): "
+                  f"graph {fmt(rt.get('held_hop_p50_ms'))}/{fmt(rt.get('held_hop_p99_ms'))} ms, "
+                  f"bare ping {fmt(rt.get('held_bare_hop_p50_ms'))}/"
+                  f"{fmt(rt.get('held_bare_hop_p99_ms'))} ms",
                   f"  loop α → spindle II at the CNS: p50 {fmt(rt.get('loop_p50_ms'))} ms, "
                   f"p99 {fmt(rt.get('loop_p99_ms'))} ms "
                   f"({len(rt.get('loop', {}).get('loops_ms', []))} pulses)",
@@ -851,13 +907,19 @@ def worker_ring(args):
     pub = node.create_publisher(Float64, f"/bench/ring{args.index}", _qos(False))
     node.create_subscription(Float64, f"/bench/ring{(args.index - 1) % args.size}",
                              lambda msg: None, _qos(False))
-    count = [0]
+    ticks = deque()                                  # tick times of the last --window s
 
     def tick():
-        count[0] += 1
-        pub.publish(Float64(data=float(count[0])))
+        now = time.monotonic()
+        ticks.append(now)
+        while now - ticks[0] > args.window:
+            ticks.popleft()
+        pub.publish(Float64(data=float(len(ticks))))
     node.create_timer(1.0 / args.rate, tick)
     _spin_plain([node], until=None)
+    span = ticks[-1] - ticks[0] if len(ticks) > 1 else 0.0
+    Path(args.out).write_text(json.dumps(            # ticks per second, as a node reports
+        {"rate_hz": (len(ticks) - 1) / span if span > 0 else None}))
 
 
 def worker_ping(args):
@@ -1172,6 +1234,7 @@ def worker_main(argv) -> int:
     p.add_argument("--inproc", type=int, default=0)
     p.add_argument("--ticks", type=int, default=1000)
     p.add_argument("--topic", action="append", default=[])
+    p.add_argument("--out", help="ring: where to write its count and rate")
     p.add_argument("--warmup", type=float, default=1.0)
     p.add_argument("--window", type=float, default=3.0)
     p.add_argument("--timeout", type=float, default=60.0)
