@@ -821,9 +821,10 @@ def plot(res: dict, path) -> Path:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    sc = res["scaling"]
+    sc, rt = res["scaling"], res.get("realtime")
     n = np.array(sc["muscles"], float)
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4))
+    fig, axes = plt.subplots(1, 3 if rt else 2, figsize=(15 if rt else 10, 4))
+    a1, a2 = axes[:2]
 
     def series(ax, ys, label, style, fitkey=None):
         pts = [(x, y) for x, y in zip(n, ys) if y is not None]
@@ -844,11 +845,23 @@ def plot(res: dict, path) -> Path:
         series(a2, sc["bare_step_ms_multiprocess"], "bare tick barrier, same processes", "^--")
     a2.set(xlabel="muscles", ylabel="ms per tick", title="stepped (ROS graph)", xlim=(0, None),
            ylim=(0, None))
-    for ax in (a1, a2):
+    if rt:
+        a3 = axes[2]
+        for runs, label, style in ((rt["graph"], f"graph, {rt.get('processes')} processes", "o-"),
+                                   (rt["bare_ring"], "bare ring, as many processes", "^--"),
+                                   (rt.get("graph_single", {}), "graph, single process", "s-")):
+            pts = sorted((float(r), v["rate_hz"]) for r, v in runs.items() if "rate_hz" in v)
+            if pts:
+                a3.plot(*zip(*pts), style, label=label)
+        top = max(rt["rates_hz"])
+        a3.plot([0, top], [0, top], ":", color="0.5", lw=1, label="requested")
+        a3.set(xlabel="requested rate [Hz]", ylabel="achieved rate, slowest node [Hz]",
+               title="realtime", xlim=(0, None), ylim=(0, None))
+    for ax in axes:
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
-    fig.suptitle(f"step cost vs muscles ({res['machine']['nproc']} cores, "
-                 f"{res['date'][:10]}; dotted: linear fit)", fontsize=10)
+    fig.suptitle(f"muscle-ros bench, {res['machine']['nproc']} cores, {res['date'][:10]} "
+                 f"(step cost: dotted = linear fit)", fontsize=10)
     fig.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -916,10 +929,12 @@ def worker_ring(args):
             ticks.popleft()
         pub.publish(Float64(data=float(len(ticks))))
     node.create_timer(1.0 / args.rate, tick)
-    _spin_plain([node], until=None)
-    span = ticks[-1] - ticks[0] if len(ticks) > 1 else 0.0
-    Path(args.out).write_text(json.dumps(            # ticks per second, as a node reports
-        {"rate_hz": (len(ticks) - 1) / span if span > 0 else None}))
+    try:
+        _spin_plain([node], until=None)
+    finally:                                         # also when rclpy's shutdown raises
+        span = ticks[-1] - ticks[0] if len(ticks) > 1 else 0.0
+        Path(args.out).write_text(json.dumps(        # ticks per second, as a node reports
+            {"rate_hz": (len(ticks) - 1) / span if span > 0 else None}))
 
 
 def worker_ping(args):
