@@ -833,7 +833,8 @@ def plot(res: dict, path) -> Path:
         ax.plot(*zip(*pts), style, label=label)
         fit = sc.get(fitkey) if fitkey else None
         if fit:
-            xx = np.linspace(0, n.max() * 1.05, 50)
+            xs = [x for x, _ in pts]
+            xx = np.linspace(min(xs), max(xs), 50)             # over the measured points only
             ax.plot(xx, fit["intercept"] + fit["slope"] * xx, ":", color="0.5", lw=1)
     series(a1, sc["offline_step_us"], "offline (simulate.run, 1 kHz)", "o-", "offline_step_us_fit")
     a1.set(xlabel="muscles", ylabel="µs per step", title="offline", xlim=(0, None), ylim=(0, None))
@@ -886,16 +887,18 @@ def _qos(stepped: bool):
                       reliability=ReliabilityPolicy.RELIABLE)
 
 
-def _spin_plain(nodes, until=lambda: False):
+def _spin_plain(nodes, until=lambda: False, future=None):
     """Idiomatic rclpy: default signal handling, ``executor.spin()`` (or spin_once while
-    ``until`` is false); a SIGINT/SIGTERM ends it quietly."""
+    ``until`` is false, or until ``future`` is done); a SIGINT/SIGTERM ends it quietly."""
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     executor = SingleThreadedExecutor()
     for n in nodes:
         executor.add_node(n)
     try:
-        if until is None:
+        if future is not None:
+            executor.spin_until_future_complete(future)    # no timeout, no polling
+        elif until is None:
             executor.spin()
         else:
             while rclpy.ok() and not until():
@@ -977,7 +980,6 @@ def worker_clock(args):
     """The barrier: tick k+1 when all ``answers`` answered tick k; ``ticks`` ticks."""
     import rclpy
     from builtin_interfaces.msg import Time
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     from rclpy.task import Future
     from rosgraph_msgs.msg import Clock
     from std_msgs.msg import Float64
@@ -1023,17 +1025,7 @@ def worker_clock(args):
             node.destroy_timer(timer)
             done.set_result(False)
     timer = node.create_timer(0.01, poll)
-    executor = SingleThreadedExecutor()
-    for n in nodes:
-        executor.add_node(n)
-    try:
-        executor.spin_until_future_complete(done)    # idiomatic: no timeout, no polling
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        for n in nodes:
-            n.destroy_node()
-        rclpy.try_shutdown()
+    _spin_plain(nodes, future=done)
     if st["t1"] is not None:
         wall = st["t1"] - st["t0"]
         _emit({"result": "barrier", "ticks": args.ticks, "wall_s": wall,
