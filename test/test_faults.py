@@ -514,7 +514,10 @@ def test_sigkill_of_a_node_stops_the_graph_and_keeps_the_bag(tmp_path, spawn, en
             assert counts[topic] == n, (node, topic)            # everything before the fault
     ticks = counts[muscle_topics("medial_rectus")["state"]]
     assert ticks > 10                                            # it ran (≈ 40 ticks/s wall)
-    assert counts[eye_topic()] >= ticks - 1                      # what the muscles consumed
+    # the muscles consumed eye ticks 0 … ticks − 2; the last of them may have reached the
+    # muscles but not the recorder when SIGKILL hit (a writer's undelivered samples die
+    # with it): seen once in CI, 598 eye messages for 600 muscle ticks
+    assert counts[eye_topic()] >= ticks - 2
     print(json.dumps({"notice_s": noticed - killed, "counts": counts}))
 
 
