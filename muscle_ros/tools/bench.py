@@ -68,13 +68,13 @@ FULL = dict(points=1_000_000, model_repeats=7, scalar_calls=50_000, offline_s=30
             adaptive=False,
             rt_warmup_s=1.0, rt_window_s=5.0, loop_pulses=30, loop_period_s=0.5, stepped_s=15.0, stepped_repeats=3,
             scaling=MUSCLE_COUNTS, scaling_offline_s=5.0, scaling_stepped_ticks=1000,
-            scaling_bare=True, single_rates=(250.0, 500.0, 1000.0),
+            scaling_bare=True, single_rates=(250.0, 500.0, 1000.0), held_hops=True,
             loop_extra_rates=(250.0,))
 QUICK = dict(points=1_000_000, model_repeats=3, scalar_calls=20_000, offline_s=3.0,
-             offline_repeats=1, rates=(1000.0, 500.0, 250.0, 100.0), adaptive=True, rt_warmup_s=0.5,
+             offline_repeats=1, rates=(1000.0, 250.0, 100.0), adaptive=True, rt_warmup_s=0.5,
              rt_window_s=1.5, loop_pulses=5, loop_period_s=0.3, stepped_s=3.0, stepped_repeats=1, scaling=(2, 6),
              scaling_offline_s=2.0, scaling_stepped_ticks=300, scaling_bare=False,
-             single_rates=(), loop_extra_rates=())
+             single_rates=(), loop_extra_rates=(), held_hops=False)
 
 
 # ---------------------------------------------------------------------------------------
@@ -501,7 +501,7 @@ class Bench:
         out["bare_ping"] = self.realtime_ping(1000.0)
         held_rate = max([float(r) for r, res in out["graph"].items() if _held(res, float(r))],
                         default=None)
-        if held_rate:                         # where the graph keeps up: transport, not queues
+        if held_rate and p["held_hops"]:      # where the graph keeps up: transport, not queues
             self.log(f"  hops at {held_rate:g} Hz (held): graph, bare ping")
             out["hops_held"] = {"rate_hz": held_rate,
                                 "graph": self.realtime_hops(config, held_rate),
@@ -780,10 +780,10 @@ def table(res: dict) -> str:
                   f"  hop p50/p99 at 1 kHz: graph {fmt(rt.get('hop_p50_ms'))}/"
                   f"{fmt(rt.get('hop_p99_ms'))} ms (all {rt.get('hop_topics')} topics), bare ping "
                   f"{fmt(rt.get('bare_hop_p50_ms'))}/{fmt(rt.get('bare_hop_p99_ms'))} ms",
-                  f"  hop p50/p99 at {fmt(rt.get('hops_held', {}).get('rate_hz'))} Hz (held): "
-                  f"graph {fmt(rt.get('held_hop_p50_ms'))}/{fmt(rt.get('held_hop_p99_ms'))} ms, "
-                  f"bare ping {fmt(rt.get('held_bare_hop_p50_ms'))}/"
-                  f"{fmt(rt.get('held_bare_hop_p99_ms'))} ms",
+                  *([f"  hop p50/p99 at {fmt(rt['hops_held']['rate_hz'])} Hz (held): "
+                     f"graph {fmt(rt.get('held_hop_p50_ms'))}/{fmt(rt.get('held_hop_p99_ms'))} "
+                     f"ms, bare ping {fmt(rt.get('held_bare_hop_p50_ms'))}/"
+                     f"{fmt(rt.get('held_bare_hop_p99_ms'))} ms"] if "hops_held" in rt else []),
                   f"  loop α → spindle II at the CNS: p50 {fmt(rt.get('loop_p50_ms'))} ms, "
                   f"p99 {fmt(rt.get('loop_p99_ms'))} ms "
                   f"({len(rt.get('loop', {}).get('loops_ms', []))} pulses)",
