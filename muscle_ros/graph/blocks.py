@@ -8,7 +8,7 @@ two pure functions::
 
 At tick k every block reads the messages of tick k − 1 and publishes those of tick k
 (stamped t_k = k·dt), so every edge of the graph carries one tick of transport delay and
-all blocks of a tick are independent (one barrier per tick). Both executors — the loop in
+all blocks of a tick are independent (any order, or in parallel). Both executors — the loop in
 :mod:`muscle_ros.graph.simulate` and :class:`muscle_ros.nodes.block_node.BlockNode` —
 call exactly these functions on exactly these floats, hence bit-identical runs.
 
