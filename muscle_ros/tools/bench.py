@@ -821,6 +821,7 @@ def plot(res: dict, path) -> Path:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from .plot import save_figure
     sc, rt = res["scaling"], res.get("realtime")
     n = np.array(sc["muscles"], float)
     fig, axes = plt.subplots(1, 3 if rt else 2, figsize=(15 if rt else 10, 4))
@@ -863,12 +864,7 @@ def plot(res: dict, path) -> Path:
         ax.legend(fontsize=8)
     fig.suptitle(f"muscle-ros bench, {res['machine']['nproc']} cores, {res['date'][:10]} "
                  f"(step cost: dotted = linear fit)", fontsize=10)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=110)
 
 
 # ---------------------------------------------------------------------------------------

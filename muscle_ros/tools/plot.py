@@ -14,6 +14,17 @@ import numpy as np
 from ..graph.blocks import TARGET_TOPIC, eye_topic
 
 
+def save_figure(fig, out, dpi: int) -> Path:
+    """Lay ``fig`` out, write it to ``out`` (directories created), close it; → the path."""
+    import matplotlib.pyplot as plt
+    fig.tight_layout()
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=dpi)
+    plt.close(fig)
+    return out
+
+
 def _series_from_csv(path: Path) -> dict:
     with open(path) as fh:
         rows = list(csv.DictReader(fh))
@@ -73,9 +84,4 @@ def plot(path, out) -> Path:
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7, loc="upper right")
     axes[0].set_title(f"muscle_ros saccades: {Path(path).name}")
-    fig.tight_layout()
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=90)
-    plt.close(fig)
-    return out
+    return save_figure(fig, out, dpi=90)
