@@ -221,14 +221,14 @@ def up(config_path, mode=None, duration=None, record=None, controller=None, layo
         record = Path(record) if record else None
         if record is not None and record.exists():
             raise ConfigError(f"--record {record}: exists (the recorder writes a new bag)")
-        try:                                  # every check before anything is created
-            commands(config, Path("config.yaml"), record)
-        except ConfigError as err:
-            raise ConfigError(f"{config_path}: {err}") from None
         run_dir = Path(tempfile.mkdtemp(prefix="muscle_ros_"))
         resolved = run_dir / "config.yaml"
+        try:                                  # every check before anything is started
+            argvs = commands(config, resolved, record)
+        except ConfigError as err:
+            shutil.rmtree(run_dir)
+            raise ConfigError(f"{config_path}: {err}") from None
         resolved.write_text(yaml.safe_dump(config.as_dict(), sort_keys=False))
-        argvs = commands(config, resolved, record)
     except ConfigError as err:
         log(f"error: {err}")
         return 2
@@ -278,10 +278,9 @@ def up(config_path, mode=None, duration=None, record=None, controller=None, layo
             f"Log {failed.log}:\n{failed.tail()}")
         return 1
     reports = [r for c in children for r in c.node_reports()]
-    bad = {r["node"]: {k: v for k, v in (r["counters"] | {"malformed": r["malformed"]}).items()
-                       if v}
-           for r in reports}
-    bad = {node: counts for node, counts in bad.items() if counts}
+    bad = {r["node"]: handled for r in reports
+           if (handled := {k: v for k, v in {**r["counters"], "malformed": r["malformed"]}.items()
+                           if v})}
     if bad:
         log(f"bad input handled (docs/reliability.md): {json.dumps(bad)}")
     summary = conductor.json_line()

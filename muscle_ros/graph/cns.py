@@ -35,7 +35,7 @@ from typing import NamedTuple
 
 from ..models.domain import ALPHA_RANGE
 from ..models.spindle import SpindleIIParams
-from .blocks import SCALAR, TARGET_TOPIC, Counters, Port, muscle_topics
+from .blocks import SCALAR, TARGET_TOPIC, Counters, Port, muscle_topics, sanitize
 
 
 class CnsState(NamedTuple):
@@ -90,13 +90,11 @@ class CnsBlock:
 
     def _sanitized(self, inputs, state: CnsState):
         """Non-finite inputs → the last valid ones, counted; → (inputs, held, counters)."""
-        values = tuple(inputs[key] for key in self.inputs)
-        if all(map(math.isfinite, values)):
-            return inputs, values, state.counters
-        held = tuple(v if math.isfinite(v) else last for v, last in zip(values, state.held))
-        bad = sum(not math.isfinite(v) for v in values)
-        return (dict(zip(self.inputs, held)), held,
-                state.counters._replace(rejected=state.counters.rejected + bad))
+        counters, held = state.counters, []
+        for key, last in zip(self.inputs, state.held):
+            value, counters = sanitize(inputs[key], last, -math.inf, math.inf, counters)
+            held.append(value)
+        return dict(zip(self.inputs, held)), tuple(held), counters
 
     def _commands(self, u: float) -> dict:
         out = {}

@@ -216,6 +216,18 @@ def validate(data: dict, source: str = "<dict>") -> Config:
         raise ConfigError(f"{source}: {err}") from None
 
 
+def default_config() -> str:
+    """The installed config/oculomotor.yaml (ament share dir), else the source tree's."""
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        path = Path(get_package_share_directory("muscle_ros")) / "config" / "oculomotor.yaml"
+        if path.exists():
+            return str(path)
+    except (ImportError, LookupError, ValueError, OSError):   # OSError: no AMENT_PREFIX_PATH
+        pass
+    return str(Path(__file__).resolve().parents[2] / "config" / "oculomotor.yaml")
+
+
 def load(path) -> Config:
     """Read and validate a YAML file (missing file and YAML syntax are ConfigErrors too)."""
     path = Path(path)

@@ -72,17 +72,23 @@ def to_message(kind: str, value, topic: str, stamp):
 
 
 def from_message(kind: str, msg):
-    """Float64 → float; JointState → JointSample (None if a field is missing)."""
+    """Float64 → float; JointState → JointSample (None if a field is missing or not finite)."""
     if kind != JOINT:
         return msg.data
     if not (msg.position and msg.velocity and msg.effort):
         return None
-    return JointSample(msg.position[0], msg.velocity[0], msg.effort[0])
+    sample = JointSample(msg.position[0], msg.velocity[0], msg.effort[0])
+    return sample if all(map(math.isfinite, sample)) else None
 
 
 def sim_stamp(tick: int, dt: float) -> Time:
     ns = round(tick * dt * 1e9)
     return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def stamp_tick(stamp: Time, dt: float) -> int:
+    """The tick of a sim-time stamp (the inverse of :func:`sim_stamp`)."""
+    return round((stamp.sec * 1_000_000_000 + stamp.nanosec) / (dt * 1e9))
 
 
 class BlockNode(Node):
@@ -130,8 +136,6 @@ class BlockNode(Node):
 
     def _on_input(self, key, kind, msg):
         value = from_message(kind, msg)
-        if kind == JOINT and value is not None and not all(map(math.isfinite, value)):
-            value = None                                 # NaN/±inf in a JointState: malformed
         if value is None:                                # malformed JointState: counted
             self.malformed += 1
             self._warn_malformed(key)
@@ -149,7 +153,7 @@ class BlockNode(Node):
             self.destroy_subscription(self._clock_sub)
             self.create_timer(self.dt, self._on_timer)
             return
-        self._released = round((msg.clock.sec * 1_000_000_000 + msg.clock.nanosec) / (self.dt * 1e9))
+        self._released = stamp_tick(msg.clock, self.dt)
         self._advance()
 
     def _advance(self):

@@ -5,26 +5,13 @@ import json
 import signal
 import sys
 import time
-from pathlib import Path
 
 import rclpy
 from rclpy.duration import Duration
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
-from ..graph.schema import ConfigError, load, validate
-
-
-def default_config() -> str:
-    """The installed config/oculomotor.yaml (ament share dir), else the source tree's."""
-    try:
-        from ament_index_python.packages import get_package_share_directory
-        path = Path(get_package_share_directory("muscle_ros")) / "config" / "oculomotor.yaml"
-        if path.exists():
-            return str(path)
-    except (ImportError, LookupError, ValueError):
-        pass
-    return str(Path(__file__).resolve().parents[2] / "config" / "oculomotor.yaml")
+from ..graph.schema import ConfigError, default_config, load, validate
 
 
 def declare_config(node):

@@ -33,7 +33,6 @@ from functools import partial
 
 import rclpy
 from rclpy.clock import Clock, ClockType
-from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -41,6 +40,7 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 
 from muscle_ros.bag import BagWriter
+from muscle_ros.nodes.block_node import QUIET_SUBSCRIPTION
 
 QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
                  durability=DurabilityPolicy.VOLATILE)
@@ -65,8 +65,7 @@ class Recorder(Node):
         self._writer = BagWriter(bag_dir, topics, split_seconds)
         for name, cls in classes.items():
             self.create_subscription(cls, name, partial(self._on_message, name), QOS, raw=True,
-                                     event_callbacks=SubscriptionEventCallbacks(
-                                         use_default_callbacks=False))   # see block_node
+                                     **QUIET_SUBSCRIPTION)
         self.create_timer(min(SPLIT_CHECK_SECONDS, split_seconds), self._writer.split_if_due,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
 

@@ -59,7 +59,8 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-REPO = Path(__file__).resolve().parents[2]
+from ..graph.schema import default_config
+
 MUSCLE_COUNTS = (2, 6, 12, 24)
 HELD = 0.99                       # a rate is held at ≥ 99 % of the requested one
 
@@ -79,15 +80,6 @@ QUICK = dict(points=1_000_000, model_repeats=3, scalar_calls=20_000, offline_s=3
 
 # ---------------------------------------------------------------------------------------
 # Helpers
-
-
-def default_config() -> Path:
-    """config/oculomotor.yaml of the source tree, else the installed one."""
-    path = REPO / "config" / "oculomotor.yaml"
-    if path.exists():
-        return path
-    from ament_index_python.packages import get_package_share_directory
-    return Path(get_package_share_directory("muscle_ros")) / "config" / "oculomotor.yaml"
 
 
 def percentile(values, q: float) -> float:
