@@ -262,14 +262,19 @@ OVERRIDES = {"mode": "mode", "duration": "duration_s", "rate": "rate_hz",
 """Command-line option → run key it overrides."""
 
 
+PARAMETER_FLAGS = ("-p", "--param", "--params-file")
+
+
 def resolve(config_path=None, overlays=(), offline=False, ros_args=(), **options):
     """Load and validate the file (default: the installed config) with its ``overlays``
     (``--overlay``, in order), the command-line overrides of :data:`OVERRIDES`, then the
-    schema keys that ``-p`` rules and ``--params-file`` entries of ``ros_args`` set for
-    every node, as the last layers (errors in them name the command line or the rule). A
-    rule for some nodes (``eye:eye.damping:=…``) is checked on the result, not put in:
-    only those nodes take it. ``offline``: the commands that run the blocks themselves (simulate, sweep) put
-    the built-in CNS in its slot."""
+    schema keys that the ``-p`` rules and ``--params-file`` files of ``ros_args`` give
+    every node, as rcl parses them (``nodes.parameters.Given``), as the last layers
+    (errors in them name the command line or the rule). What reaches some nodes only
+    (``eye:eye.damping:=…``, a ``ros2 param dump`` of one node) is checked on the result
+    for the nodes it reaches, not put in: only those nodes take it. ``offline``: the
+    commands that run the blocks themselves (simulate, sweep) put the built-in CNS in its
+    slot."""
     given = {k: v for k, v in options.items() if v is not None}
     source = "the command line (" + ", ".join(
         f"--{k} {v:g}" if isinstance(v, float) else f"--{k} {v}" for k, v in given.items()) + ")"
@@ -277,17 +282,14 @@ def resolve(config_path=None, overlays=(), offline=False, ros_args=(), **options
     if offline:
         run["controller"] = "cns"
     patches = [({"run": run}, source)] if run else []
-    ros_rules = []
-    if any(arg in ("-p", "--param", "--params-file") for arg in ros_args):
-        from .nodes.parameters import reaches_every_node, rules
-        ros_rules = rules(ros_args)
-        patches += [(rule.patch(), rule.source) for rule in ros_rules
-                    if reaches_every_node(rule.node)]
+    ros = None
+    if any(arg in PARAMETER_FLAGS for arg in ros_args):
+        from .nodes.parameters import Given
+        ros = Given(ros_args)
+        patches += [(rule.patch(), rule.source) for rule in ros.every_node()]
     config = load(config_path or default_config(), overlays, patches)
-    if ros_rules:
-        from .nodes.parameters import check_scoped
-        check_scoped(config, ros_rules)
-    for note in config_notes(config):
+    notes = ros.check(config) if ros is not None else []
+    for note in [*notes, *config_notes(config)]:
         print(f"note: {note}", file=sys.stderr)
     return config
 
@@ -334,6 +336,11 @@ def reconcile(mode: str, summary, reports: list, recorded: dict | None, interrup
                            if v})}
     if bad:
         lines.append(f"bad input handled (docs/reliability.md): {json.dumps(bad)}")
+    changed = {r["node"]: r["parameters_set"] for r in reports if r.get("parameters_set")}
+    if changed:                           # BlockNode._change: the tick each set landed at
+        lines.append(f"parameters set during the run: {json.dumps(changed)}"
+                     + ("; a set lands at a tick that depends on the wall clock: this stepped "
+                        "run is not reproducible from its config" if mode == "stepped" else ""))
     rates = [r["rate_hz"] for r in reports if r.get("rate_hz")]
     if summary and summary.get("foreign_publishers"):
         lines.append(f"publishers from outside the graph: {json.dumps(summary['foreign_publishers'])}")
@@ -413,6 +420,12 @@ def up(config_path=None, record=None, log=_print, ros_args=(), keep_logs=False,
             shutil.rmtree(run_dir)
             raise ConfigError(f"{config.source}: {err}") from None
         resolved.write_text(yaml.safe_dump(config.as_dict(), sort_keys=False))
+        if any(arg in PARAMETER_FLAGS for arg in ros_args):     # last: a dump's bookkeeping
+            from .nodes.parameters import bookkeeping_file          # keys lose to ours
+            own = run_dir / "bringup_params.yaml"
+            own.write_text(json.dumps(bookkeeping_file(topology, resolved, record is not None)))
+            argvs = commands(topology, resolved, record, [*ros_args, "--params-file", str(own)],
+                             record_topics, record_all)
     except ConfigError as err:
         log(f"error: {err}")
         return 2

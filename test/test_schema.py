@@ -105,10 +105,13 @@ def test_calibrated_spindles_silent_at_rest_are_said(tmp_path, capsys):
     ("!!str 3", "3"), ("99999999999999999999", 1e20), ("1e400", "1e400"), ("0x1p3", 8.0),
     ("inf", float("inf"))])
 def test_a_ros_parameter_value_is_typed_as_rcl_types_it(text, value):
-    """rcl_yaml_param_parser's get_value: bool words, integer (strtol base 0), double
-    (strtod, .inf/.nan), else string; quoted is a string; arrays of one type."""
-    from muscle_ros.nodes.parameters import ros_value
-    assert ros_value(text) == value and type(ros_value(text)) is type(value)
+    """What a node gets for ``-p x:=TEXT`` is rcl's reading (rcl_yaml_param_parser's
+    get_value: bool words, integer (strtol base 0), double (strtod, .inf/.nan), else
+    string; quoted is a string; arrays of one type), asked of rcl itself."""
+    from muscle_ros.nodes.parameters import node_overrides
+    got = node_overrides(["-p", f"x:={text}"], ["/n"])["/n"]["x"].value
+    got = list(got) if isinstance(value, list) else got
+    assert got == value and type(got) is type(value)
 
 
 def test_ros_parameter_rules_become_the_last_config_layer(tmp_path):
@@ -131,27 +134,36 @@ def test_ros_parameter_rules_become_the_last_config_layer(tmp_path):
 
 
 @pytest.mark.parametrize("rule, error", [
-    ("eyee:eye.damping:=2.0", "eyee reaches no node of the graph (its nodes: /target, /cns, "),
-    ("eye:cns.kp:=2.0", "no node that eye reaches has the parameter cns.kp (/eye)"),
-    ("*:eye.damping:=2.0", "a -p prefix is a node's name (rcl refuses '*')"),
-    ("eye:run.mode:=realtime", "run.mode is the whole graph's (the conductor reads it too)"),
-    ("medial_rectus:muscles.max_force:=0.0", "muscles[0].max_force: 0.0 is not > 0"),
+    ("eye:cns.kp:=2.0", "no node that it reaches has the parameter cns.kp (/eye)"),
+    ("*:eye.damping:=2.0", "rcl refuses it (Wildcard '*' is not implemented)"),
+    ("eye:run.mode:=realtime", "/eye: run.mode is the whole graph's (the conductor reads it too)"),
+    ("medial_rectus:muscles.max_force:=0.0", "/medial_rectus: muscles[0].max_force: 0.0 is not > 0"),
     ("muscles.name:=x", "muscles.name is no ROS parameter of the schema"),
-    ("cns.kp:=[1.0, a]", "[1.0, a]: an array's values must share one type (a double, a string)")])
+    ("cns.kp:=[1.0, a]", "rcl refuses it (Sequence should be of same type. Value type 'string' "
+                         "do not belong at line_num 1)")])
 def test_a_ros_parameter_rule_that_would_not_reach_its_node_is_refused(rule, error):
     from muscle_ros.bringup import resolve
     with pytest.raises(ConfigError, match="^" + re.escape(f"--ros-args -p {rule}: {error}")):
         resolve(REPO / "config/oculomotor.yaml", ros_args=["-p", rule])
-    with pytest.raises(ConfigError, match=re.escape(         # rclpy: /eye is not /left/eye
-            "eye reaches no node of the graph (its nodes: /left/target, ")):
-        resolve(REPO / "config/oculomotor.yaml", namespace="/left",
-                ros_args=["-p", "eye:eye.damping:=2.0"])
+
+
+def test_a_ros_parameter_rule_that_reaches_no_node_is_said(capsys):
+    """rcl keeps a rule for any node name; one that reaches no node the bring-up starts
+    (a typo, a node name without the graph's namespace: rclpy's /eye is not /left/eye) is
+    one note, the run goes on."""
+    from muscle_ros.bringup import resolve
+    for namespace, rule in ((None, "eyee:eye.damping:=2.0"), ("/left", "eye:eye.damping:=2.0")):
+        resolve(REPO / "config/oculomotor.yaml", namespace=namespace, ros_args=["-p", rule])
+        err = capsys.readouterr().err.splitlines()
+        nodes = "/left/target, /left/cns, " if namespace else "/target, /cns, "
+        assert err == [f"note: --ros-args -p {rule} reaches no node of the graph (its nodes: "
+                       f"{nodes}" + err[0].split(nodes, 1)[-1]]
 
 
 def test_a_params_file_is_read_as_rcl_reads_it(tmp_path):
     """--params-file: nested names flattened (cns: {kp} is cns.kp), /** for every node
     (folded), a node's full name or a pattern for some (checked on what they reach), in
-    command-line order with the -p rules (a later one wins)."""
+    the order rcl applies them with the -p rules."""
     from muscle_ros.bringup import resolve
     paper = REPO / "config/oculomotor.yaml"
     params = tmp_path / "params.yaml"
@@ -167,26 +179,32 @@ def test_a_params_file_is_read_as_rcl_reads_it(tmp_path):
     assert (later.cns["kp"], later.run["duration_s"]) == (3.0, 1.0)
     for text, error in [
             ("/**:\n  ros__parameters:\n    cns: {kp: 3}\n",
-             ": /**: cns.kp: cns.kp is a double, 3 reads as an integer (write 3.0)"),
-            ("/eye:\n  ros__parameters:\n    eye: {damping: 40.0}\n",
-             ": /eye: eye.damping: /eye reaches no node of the graph"),
-            ("cns: {kp: 3.0}\n", ": not a ROS params file")]:
+             ": cns.kp is a double, 3 reads as an integer (write 3.0)"),
+            ("/left/eye:\n  ros__parameters:\n    eye: {damping: 3}\n",
+             ": /left/eye: eye.damping is a double, 3 reads as an integer (write 3.0)"),
+            ("cns: {kp: 3.0}\n",
+             ": rcl refuses it (Cannot have a value before ros__parameters at line 1)")]:
         params.write_text(text)
         with pytest.raises(ConfigError, match="^" + re.escape(f"--params-file {params}{error}")):
             resolve(paper, namespace="/left", ros_args=["--params-file", str(params)])
-    with pytest.raises(ConfigError, match="No such file"):
-        resolve(paper, ros_args=["--params-file", str(tmp_path / "missing.yaml")])
+    missing = tmp_path / "missing.yaml"
+    with pytest.raises(ConfigError, match=re.escape(
+            f"--params-file {missing}: rcl refuses it (Error opening YAML file)")):
+        resolve(paper, ros_args=["--params-file", str(missing)])
 
 
 @pytest.mark.parametrize("text, error", [
-    ("/**:\n  ros__parameters:\n    use_sim_time:\n", "no value (rcl refuses an empty one)"),
-    ("/**:\n  ros__parameters:\n    cns: {kp: {}}\n", "cns.kp: an empty mapping is no value"),
+    ("/**:\n  ros__parameters:\n    use_sim_time:\n", "rcl refuses it (No value at line 3)"),
+    ("/**:\n  ros__parameters:\n    cns: {kp: {}}\n",
+     "cns.kp is a double, rcl reads no value for it (an empty array or mapping)"),
     ("/cns:\n  ros__parameters:\n    run.rate_hz: 100.0\n",
-     "/cns: run.rate_hz: run.rate_hz is the whole graph's (the conductor reads it too)"),
-    ("/**:\n  ros__parameters:\n    a: &x 1.0\n    b: *x\n", "alias: rcl reads no such YAML")])
+     "/cns: run.rate_hz is the whole graph's (the conductor reads it too)"),
+    ("/**:\n  ros__parameters:\n    a: &x 1.0\n    b: *x\n",
+     "rcl refuses it (Will not support aliasing at line 4)")])
 def test_a_params_file_rcl_or_rclpy_would_refuse_is_one_line(tmp_path, text, error):
     """What kills every node at its init (rcl refuses the file) or one at its declaration
-    (rclpy) is refused before the start; so is run.* for some nodes only."""
+    (rclpy: no value for a double) is refused before the start, in rcl's words; so is
+    run.* for some nodes only with a value the graph does not have."""
     from muscle_ros.bringup import resolve
     params = tmp_path / "params.yaml"
     params.write_text(text)
@@ -196,19 +214,31 @@ def test_a_params_file_rcl_or_rclpy_would_refuse_is_one_line(tmp_path, text, err
 
 def test_a_params_file_as_rcl_nests_and_orders_it(tmp_path):
     """A comment-only file is empty; nested node keys join (left: {eye: …} is /left/eye);
-    several YAML documents are read in order; a node's bad value that a later rule for it
-    replaces is not refused (rclpy applies the later one)."""
+    several YAML documents are read; rcl applies a node's entries in the order they were
+    first named, whatever the command line's order of the values (a -p without a prefix
+    after -p eye:… does not replace it when an earlier one made the /** entry first)."""
     from muscle_ros.bringup import resolve
+    from muscle_ros.nodes.parameters import node_overrides
     paper = REPO / "config/oculomotor.yaml"
     params = tmp_path / "params.yaml"
     params.write_text("# nothing yet\n")
     assert resolve(paper, ros_args=["--params-file", str(params)]).cns["kp"] == load(paper).cns["kp"]
     params.write_text("left:\n  eye:\n    ros__parameters:\n      eye.damping: -1.0\n")
-    with pytest.raises(ConfigError, match=re.escape("left/eye: eye.damping: eye.damping: -1.0")):
+    with pytest.raises(ConfigError, match=re.escape("/left/eye: eye.damping: -1.0 is not >= 0")):
         resolve(paper, namespace="/left", ros_args=["--params-file", str(params)])
     params.write_text("/cns:\n  ros__parameters:\n    cns.kp: -1.0\n---\n"
                       "/**:\n  ros__parameters:\n    cns.kp: 4.0\n")
     assert resolve(paper, ros_args=["--params-file", str(params)]).cns["kp"] == 4.0
+    rules = ["-p", "eye.damping:=2.0", "-p", "eye:eye.damping:=1.0", "-p", "eye.damping:=3.0"]
+    got = node_overrides(rules, ["/eye", "/cns"])
+    assert (got["/eye"]["eye.damping"].value, got["/cns"]["eye.damping"].value) == (1.0, 3.0)
+    assert resolve(paper, ros_args=rules).eye["damping"] == 3.0      # every node's in the config
+    with pytest.raises(ConfigError, match=re.escape(            # /eye takes its own, checked
+            "--ros-args -p eye:eye.damping:=-1.0: /eye: eye.damping: -1.0 is not >= 0")):
+        resolve(paper, ros_args=[*rules[:2], "-p", "eye:eye.damping:=-1.0", *rules[4:]])
+    later = ["-p", "eye:eye.damping:=-1.0", "-p", "eye.damping:=3.0"]   # /** made after eye's:
+    assert node_overrides(later, ["/eye"])["/eye"]["eye.damping"].value == 3.0    # it wins
+    assert resolve(paper, ros_args=later).eye["damping"] == 3.0
 
 
 def test_force_velocity_at_a_coarse_rate_is_said(capsys):

@@ -161,8 +161,10 @@ class BlockNode(Node):
         self.mode, self.dt = self.config.run["mode"], self.config.dt
         if self.mode == "stepped" and not self.get_parameter("use_sim_time").value:
             self.set_parameters([Parameter("use_sim_time", value=True)])
-        self.add_on_set_parameters_callback(
-            parameters.on_set(self, kind, self.muscle, self._rebuild, keys))
+        self.add_on_set_parameters_callback(parameters.on_set(self, kind, self.muscle, keys))
+        self.add_post_set_parameters_callback(
+            parameters.post_set(self, kind, self.muscle, self._change, keys))
+        self.parameters_set = []        # {"tick", name: value} of every set at run time
         self.state = self.block.initial_state()
         self.tick = 0
         self.malformed = 0
@@ -280,16 +282,27 @@ class BlockNode(Node):
                                    f"{', '.join(waiting)}")
 
     # --- run ----------------------------------------------------------------------------
-    def _rebuild(self, config):
-        """A dynamic parameter changed: the same state, stepped by the new block; inputs
-        read at their default (no publisher, or none heard yet) read the new default."""
+    def _change(self, config, values):
+        """A dynamic parameter was set (the post-set callback; on-set validated it): from
+        tick ``self.tick`` on, the same state is stepped by the new block; inputs read at
+        their default (no publisher, or none heard yet) read the new default. The tick is
+        logged and reported (``fault_report``): in stepped mode it depends on when the set
+        arrived, so the run is no longer reproducible from its config."""
         self.config, self.block = config, self._build(config)
         for key, port in self.block.inputs.items():
             if key in self._fixed:
                 self._fixed[key] = port.default
             elif port.default is not None and key not in self._heard and self.mode == "realtime":
                 self._latest[key] = port.default
-        self.get_logger().info(f"parameters changed at tick {self.tick}")
+        self.parameters_set.append({"tick": self.tick, **values})
+        words = ", ".join(f"{name} = {value!r}" for name, value in values.items())
+        if self.mode == "stepped":
+            self.get_logger().warning(
+                f"{words} from tick {self.tick} (t = {self.tick * self.dt:g} s): a set during "
+                f"a stepped run lands at a tick that depends on the wall clock, this run is no "
+                f"longer reproducible from its config")
+        else:
+            self.get_logger().info(f"{words} from tick {self.tick}")
 
     def _on_input(self, key, kind, msg):
         value = from_message(kind, msg)
@@ -393,14 +406,16 @@ class BlockNode(Node):
             f"(last valid value held); {self.malformed} so far", throttle_duration_sec=1.0)
 
     def fault_report(self) -> dict:
-        """{"node", "counters", "malformed", "published", "rate_hz"}: bad input handled,
-        messages sent, ticks per wall second from the first publish to the last."""
+        """{"node", "counters", "malformed", "published", "parameters_set", "rate_hz"}: bad
+        input handled, messages sent, the parameters set at run time (from which tick),
+        ticks per wall second from the first publish to the last."""
         counters = getattr(self.state, "counters", None)
         span = (self._last_publish - self._first_publish) if self.tick > 1 else 0.0
         return {"node": self.get_name(),
                 "counters": counters._asdict() if counters is not None else {},
                 "malformed": self.malformed,
                 "published": {pub.topic_name: self.tick for _, pub in self._pubs.values()},
+                "parameters_set": self.parameters_set,
                 "rate_hz": (self.tick - 1) / span if span > 0 else None}
 
 

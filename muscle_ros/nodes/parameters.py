@@ -6,26 +6,31 @@ key its kind reads (:data:`~muscle_ros.graph.build.KIND_KEYS`) under its schema 
 descriptor: type, unit and meaning, the schema's range, read-only unless the schema marks
 the key dynamic. Values come from the YAML unless a ROS params file or ``-p`` overrides
 them, and the result is validated by the schema like any config. ``cns.targets`` is a flat
-double array ``[t0, θ0, t1, θ1, …]``.
+double array ``[t0, θ0, t1, θ1, …]``. A new value at run time is validated by
+:func:`on_set` and put in by :func:`post_set`.
 
-:func:`rules` reads the ``-p`` rules and ``--params-file`` entries of a command line as rcl
-and rclpy would type them, and :func:`check_scoped` the ones for some nodes only, so that
-``muscle-ros up`` checks them (and puts those for every node in its config) before
+:class:`Given` reads the ``-p`` rules and ``--params-file`` files of a command line
+through rcl itself (a throwaway context and one node per node name of the graph, given
+the same arguments: :func:`node_overrides`), so that ``muscle-ros up`` checks what each
+node would take with the schema (and puts what every node takes in its config) before
 anything starts.
 """
 from __future__ import annotations
 
-import math
 import re
 from typing import NamedTuple
 
-import yaml
+import rclpy
+import rclpy.logging
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType, SetParametersResult
+from rclpy.context import Context
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.parameter import Parameter
 
 from ..graph.build import KIND_KEYS, PER_MUSCLE, muscle_entry
 from ..graph.schema import (MUSCLE, SCHEMA, Config, ConfigError, default_config, load, overlay,
                             validate)
-from ..graph.topology import Topology
+from ..graph.topology import CONTROLLER, Topology
 
 TYPES = {float: ParameterType.PARAMETER_DOUBLE, int: ParameterType.PARAMETER_INTEGER,
          bool: ParameterType.PARAMETER_BOOL, str: ParameterType.PARAMETER_STRING,
@@ -77,8 +82,9 @@ def descriptor(name: str, field) -> ParameterDescriptor:
                                read_only=not field.dynamic)
 
 
-def apply(config: Config, values: dict, muscle: str | None) -> Config:
-    """``config`` with ``{section.key: value}`` put in; validated by the schema."""
+def apply(config: Config, values: dict, muscle: str | None, source: str | None = None) -> Config:
+    """``config`` with ``{section.key: value}`` put in; validated by the schema (an error
+    names ``source``, by default the config's)."""
     data = config.as_dict()
     for name, value in values.items():
         section, key = name.split(".", 1)
@@ -86,7 +92,7 @@ def apply(config: Config, values: dict, muscle: str | None) -> Config:
             next(m for m in data["muscles"] if m["name"] == muscle)[key] = value
         else:
             data[section][key] = value
-    return validate(data, config.source)
+    return validate(data, source or config.source)
 
 
 def declare(node, kind: str, keys=None) -> tuple[Config, str | None]:
@@ -115,162 +121,151 @@ def declare(node, kind: str, keys=None) -> tuple[Config, str | None]:
     return apply(config, values, muscle), muscle
 
 
-def on_set(node, kind: str, muscle: str | None, rebuild, keys=None):
-    """A parameter callback: a new value of a dynamic key is validated by the schema and
-    handed to ``rebuild(config)``; anything else is refused with the reason."""
+def _set_values(params, known: dict) -> dict:
+    """``{name: value}`` of the ``params`` that are schema keys of the node (``known``)."""
+    return {p.name: from_parameter(p.name, p.value) for p in params if p.name in known}
+
+
+def set_source(values: dict) -> str:
+    """What a schema error of a parameter set names: the set, not the YAML file."""
+    return "set_parameters " + ", ".join(f"{name} = {value!r}" for name, value in values.items())
+
+
+def on_set(node, kind: str, muscle: str | None, keys=None):
+    """The on-set callback: validates a new value of a dynamic key by the schema, with no
+    side effect (ROS design: on-set validates, the post-set callback applies); anything
+    else is refused with the reason, naming the set."""
     known = fields(kind, keys)
 
     def callback(params) -> SetParametersResult:
-        values = {}
-        for p in params:
-            if p.name not in known:
-                continue                                 # use_sim_time and the like
-            try:
-                values[p.name] = from_parameter(p.name, p.value)
-            except ConfigError as err:
-                return SetParametersResult(successful=False, reason=str(err))
-        if not values:
-            return SetParametersResult(successful=True)
         try:
-            config = apply(node.config, values, muscle)
+            values = _set_values(params, known)
+            if values:
+                apply(node.config, values, muscle, set_source(values))
         except ConfigError as err:
             return SetParametersResult(successful=False, reason=str(err))
-        rebuild(config)
         return SetParametersResult(successful=True)
     return callback
 
 
-# --- -p NAME:=VALUE as rcl reads it (rcl_yaml_param_parser/src/parse.c, get_value) --------
-ROS_TRUE = ("Y", "y", "yes", "Yes", "YES", "true", "True", "TRUE", "on", "On", "ON")
-ROS_FALSE = ("N", "n", "no", "No", "NO", "false", "False", "FALSE", "off", "Off", "OFF")
-_INTEGER = re.compile(r"[+-]?(0[xX][0-9a-fA-F]+|0[0-7]*|[1-9][0-9]*)")     # strtol, base 0
-_INFINITE = re.compile(r"[+-]?(inf|infinity)", re.IGNORECASE)        # what strtod reads as ∞
-_SPECIAL = {f"{sign}.{word}": float(f"{sign}inf") for sign in ("", "+", "-")
-            for word in ("inf", "Inf", "INF")} | {f".{w}": float("nan") for w in ("nan", "NaN", "NAN")}
-_STR_TAG = "tag:yaml.org,2002:str"
-_WORDS = {bool: "a bool", int: "an integer", float: "a double", str: "a string"}
+def post_set(node, kind: str, muscle: str | None, change, keys=None):
+    """The post-set callback: the values :func:`on_set` accepted, put in the config and
+    handed to ``change(config, values)``."""
+    known = fields(kind, keys)
+
+    def callback(params) -> None:
+        values = _set_values(params, known)
+        if values:
+            change(apply(node.config, values, muscle, set_source(values)), values)
+    return callback
 
 
-def _ros_scalar(event):
-    """A YAML scalar as rcl types it: a bool word, else an integer (strtol, base 0, in
-    int64), else a double (strtod in range; .nan/.inf), else a string; quoted or
-    ``!!str``: a string."""
-    text = event.value
-    if event.style in ("'", '"') or event.tag == _STR_TAG:
-        return text
-    if text in ROS_TRUE or text in ROS_FALSE:
-        return text in ROS_TRUE
-    if _INTEGER.fullmatch(text):
-        value = int(text, 8) if re.fullmatch(r"[+-]?0[0-7]+", text) else int(text, 0)
-        if -2**63 <= value < 2**63:
-            return value
-    if text in _SPECIAL:
-        return _SPECIAL[text]
-    if "_" in text:                                  # float() takes 1_0, strtod does not
-        return text
+# --- -p and --params-file as rcl parses them and rclpy hands them to a node ------------
+ANY_NODE = ("/muscle_ros_any_node", "/muscle_ros_any/muscle_ros_any/muscle_ros_any_node")
+"""Two node names no rule names: what reaches both reaches every node (``/**``, ``-p``
+without a prefix), at any depth of namespace."""
+EVERY_NODE = "/**"
+BOOKKEEPING = (*SET_BY_BRINGUP, "use_sim_time")
+"""What ``ros2 param dump`` of a node holds that is not the user's to give one node: what
+the bring-up sets, and ``use_sim_time`` (the mode sets it)."""
+_WORDS = {Parameter.Type.BOOL: "a bool", Parameter.Type.INTEGER: "an integer",
+          Parameter.Type.DOUBLE: "a double", Parameter.Type.STRING: "a string"}
+_RCL_ERRORS = tuple(e for e in (getattr(_rclpy, "RCLError", None),
+                                getattr(_rclpy, "RCLInvalidROSArgsError", None),
+                                getattr(_rclpy, "UnknownROSArgsError", None)) if e)
+
+
+def _rcl_message(err) -> str:
+    """rcl's error in one line, without its source locations, naming the argument."""
+    text = str(err).removeprefix("failed to initialize rcl: ")
+    text = " ".join(re.sub(r", at /\S+:\d+", "", text).split())
+    named = re.fullmatch(r"Couldn't parse (?:parameter override rule|params file): '(.+?)'\. "
+                         r"Error: (.*)", text)
+    if named is None:
+        return f"--ros-args: rcl refuses them ({text})"
+    words, why = named.groups()
+    return f"{'' if words.startswith('--params-file') else '--ros-args '}{words}: rcl refuses it ({why})"
+
+
+def node_overrides(ros_args, fqns) -> dict:
+    """fully qualified node name → {name: rclpy Parameter}: the overrides rclpy gives a
+    node of that name started with ``ros_args`` (rcl parses ``-p`` and ``--params-file``,
+    rclpy picks a node's rules), read in a throwaway context. ConfigError for arguments
+    rcl refuses."""
+    context = Context()
+    rcl_logger = rclpy.logging.get_logger("rcl")
+    level = rcl_logger.get_effective_level()
+    rcl_logger.set_level(rclpy.logging.LoggingSeverity.FATAL)   # rcl's own line: said below
     try:
-        value = float.fromhex(text) if "0x" in text.lower() else float(text)
-    except (ValueError, OverflowError):
-        return text
-    overflowed = math.isinf(value) and not _INFINITE.fullmatch(text)
-    return text if overflowed else value              # strtod's ERANGE (1e400): a string
-
-
-def _array(events, text: str) -> list:
-    values = [_ros_scalar(e) for e in events]
-    if len({type(v) for v in values}) > 1:
-        raise ConfigError(f"{text}: an array's values must share one type "
-                          f"({', '.join(sorted({_word(v) for v in values}))})")
-    return values
-
-
-class _Pairs(list):
-    """A YAML mapping as its (key, value) pairs, in order (rcl merges a key given twice)."""
-
-
-def _tree(events, i=0):
-    """(value, next index) of the YAML node at ``events[i]``: a ScalarEvent, a list of them
-    (a flat sequence) or _Pairs of such (a mapping with scalar keys); ConfigError for what
-    rcl refuses (an empty plain value, a nested sequence, an alias)."""
-    event = events[i]
-    if isinstance(event, yaml.ScalarEvent):
-        if not (event.value or event.style):
-            raise ConfigError("no value (rcl refuses an empty one)")
-        return event, i + 1
-    if isinstance(event, yaml.SequenceStartEvent):
-        j = i + 1
-        while isinstance(events[j], yaml.ScalarEvent):
-            j += 1
-        if not isinstance(events[j], yaml.SequenceEndEvent):
-            raise ConfigError("a ROS parameter is a scalar or a flat array")
-        return events[i + 1:j], j + 1
-    if isinstance(event, yaml.MappingStartEvent):
-        pairs, i = _Pairs(), i + 1
-        while not isinstance(events[i], yaml.MappingEndEvent):
-            if not isinstance(events[i], yaml.ScalarEvent):
-                raise ConfigError("a mapping's keys are names")
-            key = events[i].value
-            value, i = _tree(events, i + 1)
-            pairs.append((key, value))
-        return pairs, i + 1
-    raise ConfigError(f"{type(event).__name__.removesuffix('Event').lower()}: rcl reads "
-                      f"no such YAML")
-
-
-def _events(text: str) -> list:
+        context.init(["muscle-ros", "--ros-args", *ros_args], initialize_logging=False)
+    except _RCL_ERRORS as err:
+        raise ConfigError(_rcl_message(err)) from None
+    finally:
+        rcl_logger.set_level(level)
     try:
-        return [e for e in yaml.parse(text) if not isinstance(e, (
-            yaml.StreamStartEvent, yaml.StreamEndEvent, yaml.DocumentStartEvent,
-            yaml.DocumentEndEvent))]
-    except yaml.YAMLError as err:
-        raise ConfigError(f"malformed YAML ({str(err).splitlines()[0]})") from None
+        out = {}
+        for fqn in fqns:
+            namespace, _, name = fqn.rpartition("/")
+            node = rclpy.create_node(name, namespace=namespace or "/", context=context,
+                                     start_parameter_services=False, enable_rosout=False)
+            out[fqn] = dict(node._parameter_overrides)
+            node.destroy_node()
+        return out
+    finally:
+        context.try_shutdown()
 
 
-def ros_value(text: str):
-    """The value of a ``-p NAME:=VALUE`` rule as rcl types it: a scalar, or a flow sequence
-    of scalars of one type. ConfigError for what rcl refuses."""
-    events = _events(text)
-    if not events:
-        raise ConfigError("no value")
-    value, end = _tree(events)
-    if end != len(events) or isinstance(value, _Pairs):
-        raise ConfigError(f"{text!r}: a ROS parameter is a scalar or a flat array")
-    return _value(value, text)
+def _same(a: Parameter, b: Parameter) -> bool:
+    return a.type_ == b.type_ and a.value == b.value
 
 
-def _value(node, text: str):
-    """A parsed value (a ScalarEvent or a list of them) as rcl types it."""
-    return _array(node, text) if isinstance(node, list) else _ros_scalar(node)
+def _shown(param: Parameter) -> str:
+    value = param.value
+    if isinstance(value, (list, tuple)) or param.type_.name.endswith("_ARRAY"):
+        return "[" + ", ".join(map(str, value)) + "]"
+    return str(value).lower() if isinstance(value, bool) else str(value)
 
 
-def _word(value) -> str:
-    if isinstance(value, list):
-        return f"an array of {_WORDS[type(value[0])].split()[-1]}s" if value else "an empty array"
-    return _WORDS[type(value)]
+def _word(param: Parameter) -> str:
+    if param.type_.name.endswith("_ARRAY"):
+        return f"an array of {param.type_.name.removesuffix('_ARRAY').lower()}s"
+    return _WORDS.get(param.type_, param.type_.name.lower())
 
 
-def _typed(name: str, field, value, text: str):
-    """``value`` if it has the type ``name`` is declared with (rclpy refuses any other:
-    5 is no double, [1, 2] no double array); ConfigError otherwise."""
-    if field.type is list:
-        ok = isinstance(value, list) and all(type(v) is float for v in value)
-    else:
-        ok = type(value) is field.type
-    if not ok:
+def _typed(name: str, field, param: Parameter):
+    """The value of ``param`` if rclpy's type of it is the type ``name`` is declared with
+    (rclpy refuses any other: 5 is no double, [1, 2] no double array); ConfigError
+    otherwise."""
+    if param.type_ != Parameter.Type(TYPES[field.type]):
         hint = ""
-        if field.type is float and type(value) is int:
-            hint = f" (write {value}.0)"
-        elif field.type is list and isinstance(value, list) and int in map(type, value):
+        if field.type is float and param.type_ == Parameter.Type.INTEGER:
+            hint = f" (write {param.value}.0)"
+        elif field.type is list and param.type_ == Parameter.Type.INTEGER_ARRAY:
             hint = " (write each as a double: 1.0, not 1)"
-        want = "an array of doubles" if field.type is list else _WORDS[field.type]
-        raise ConfigError(f"{name} is {want}, {text} reads as {_word(value)}{hint}")
-    return from_parameter(name, value)
+        want = "an array of doubles" if field.type is list else _WORDS[Parameter.Type(TYPES[field.type])]
+        if param.type_ == Parameter.Type.NOT_SET:
+            raise ConfigError(f"{name} is {want}, rcl reads no value for it (an empty array "
+                              f"or mapping)")
+        raise ConfigError(f"{name} is {want}, {_shown(param)} reads as {_word(param)}{hint}")
+    return from_parameter(name, list(param.value) if field.type is list else param.value)
+
+
+def _schema_field(name: str):
+    """The schema Field of parameter ``name``; None outside the schema's sections;
+    ConfigError for a name in a section that is no ROS parameter of the schema."""
+    section, _, key = name.partition(".")
+    if section not in SCHEMA or not key:
+        return None
+    table = _table(section)
+    if key not in table or table[key].type not in TYPES or name == "muscles.name":
+        raise ConfigError(f"{name} is no ROS parameter of the schema (README § Parameters)")
+    return table[key]
 
 
 class Rule(NamedTuple):
-    """One rule of a schema key (``-p [NODE:]NAME:=VALUE``, or a params file's entry): the
-    key's section and name, its value as the node would have it, the nodes it reaches
-    (EVERY_NODE, or a name or pattern: :func:`node_pattern`), the rule's words."""
+    """A schema key's value as one node or every node takes it: the key's section and
+    name, its value (typed as rclpy types it), the node (EVERY_NODE or its full name), the
+    command-line words that gave it."""
 
     section: str
     key: str
@@ -284,158 +279,151 @@ class Rule(NamedTuple):
         return {"muscles": {muscle: entry}} if self.section == "muscles" else {self.section: entry}
 
 
-EVERY_NODE = "/**"
-"""The node key of a params file that every node takes (``-p`` without a prefix too)."""
+class Given:
+    """The ``-p``/``--param`` rules and ``--params-file`` files of ``ros_args``, as rcl
+    parses them and rclpy hands them to each node (:func:`node_overrides`); the schema's
+    checks on top. rcl refusing the arguments is a ConfigError here already."""
+
+    def __init__(self, ros_args):
+        self.ros_args = list(ros_args)
+        self.sources = []                       # (words, the arguments alone), in order
+        for flag, arg in zip(self.ros_args, self.ros_args[1:]):
+            if flag in ("-p", "--param"):
+                self.sources.append((f"--ros-args {flag} {arg}", [flag, arg]))
+            elif flag == "--params-file":
+                self.sources.append((f"--params-file {arg}", [flag, arg]))
+        self._alone = {}                        # source index → its overrides per node
+        probes = node_overrides(self.ros_args, ANY_NODE)
+        first, second = (probes[fqn] for fqn in ANY_NODE)
+        self.every = {name: p for name, p in first.items()
+                      if name in second and _same(p, second[name])}
+        self.notes = []
+
+    def source(self, fqn: str, name: str, param: Parameter) -> str:
+        """The last source that alone gives node ``fqn`` this value of ``name``."""
+        for index in reversed(range(len(self.sources))):
+            got = self._overrides_alone(index, [fqn])[fqn].get(name)
+            if got is not None and _same(got, param):
+                return self.sources[index][0]
+        return "--ros-args"
+
+    def _overrides_alone(self, index: int, fqns) -> dict:
+        known = self._alone.setdefault(index, {})
+        missing = [fqn for fqn in fqns if fqn not in known]
+        if missing:
+            known.update(node_overrides(self.sources[index][1], missing))
+        return known
+
+    def every_node(self) -> list:
+        """The Rules of schema keys that every node takes (the config's last layers, so the
+        conductor and the topology read them too). ConfigError, naming the rule, for a key
+        the schema does not have, a value of another type, what the bring-up sets."""
+        out = []
+        for name, param in self.every.items():
+            source = self.source(ANY_NODE[0], name, param)
+            try:
+                if name in SET_BY_BRINGUP:
+                    raise ConfigError(f"muscle-ros up sets {name} itself" + (
+                        " (give the file as its argument)" if name == "config" else ""))
+                field = _schema_field(name)
+                if field is None:
+                    continue                     # use_sim_time and the like: the nodes'
+                section, _, key = name.partition(".")
+                out.append(Rule(section, key, _typed(name, field, param), EVERY_NODE, source))
+            except ConfigError as err:
+                raise ConfigError(f"{source}: {err}") from None
+        return out
+
+    def check(self, config: Config) -> list:
+        """Check what reaches some nodes of ``config``'s graph only (``-p NODE:NAME:=…``, a
+        params file's ``/left/eye``, a ``ros2 param dump``) on the nodes it reaches; → the
+        notes to print. ConfigError for a value a node would refuse, a key no node it reaches
+        has, run.* for some nodes only with another value than the graph's."""
+        topology = Topology(config)
+        full = {spec.name: f"{topology.namespace}/{spec.name}" for spec in topology.nodes}
+        conductor = f"{topology.namespace}/conductor"
+        got = node_overrides(self.ros_args, [*full.values(), conductor])
+        skipped, unheld = {name for name in got[conductor] if name in SET_BY_BRINGUP
+                           and not (name in self.every and _same(self.every[name],
+                                                                 got[conductor][name]))}, {}
+        for spec in topology.nodes:
+            fqn = full[spec.name]
+            for name, param in got[fqn].items():
+                if name in self.every and _same(self.every[name], param):
+                    continue                     # in the config already, or the nodes'
+                try:
+                    if name in BOOKKEEPING:
+                        self._bookkeeping(config, name, param)
+                        skipped.add(name)
+                        continue
+                    field = _schema_field(name)
+                    if field is None:
+                        continue
+                    value = _typed(name, field, param)
+                    section, _, key = name.partition(".")
+                    current = _section(config, section, spec.muscle)[key]
+                    if section == "run":
+                        if value == current:
+                            skipped.add(name)    # the graph's value, as a dump shows it
+                            continue
+                        raise ConfigError(
+                            f"{name} is the whole graph's (the conductor reads it too): give "
+                            f"it to every node ({EVERY_NODE}, or -p without a prefix)")
+                    if name not in fields(spec.kind):
+                        unheld.setdefault(name, (param, []))[1].append(fqn)
+                        continue
+                    unheld.pop(name, None)
+                    rule = Rule(section, key, value, fqn, "")
+                    validate(overlay(config.as_dict(), rule.patch(spec.muscle or "*"), "-"), "-")
+                except ConfigError as err:
+                    source = self.source(fqn, name, param)
+                    reason = str(err).removeprefix("-: ").removeprefix("-: ")
+                    raise ConfigError(f"{source}: {fqn}: {reason}") from None
+        held = {name for spec in topology.nodes for name in got[full[spec.name]]
+                if name in fields(spec.kind)}
+        for name, (param, fqns) in unheld.items():
+            if name not in held:
+                raise ConfigError(
+                    f"{self.source(fqns[0], name, param)}: no node that it reaches has the "
+                    f"parameter {name} ({', '.join(fqns)})")
+        if skipped:
+            self.notes.append(f"skipped for some nodes: {', '.join(sorted(skipped))} (what the "
+                              f"bring-up and the mode set, the graph's run.*: a ros2 param "
+                              f"dump's bookkeeping)")
+        self.notes += self._unreached(topology, full)
+        return self.notes
+
+    @staticmethod
+    def _bookkeeping(config: Config, name: str, param: Parameter) -> None:
+        """A ``ros2 param dump``'s bookkeeping key for one node: skipped (the bring-up gives
+        its own, last); ``use_sim_time: true`` in a realtime run would hold the node."""
+        if name == "use_sim_time" and config.run["mode"] == "realtime" and param.value is True:
+            raise ConfigError("use_sim_time: true holds a realtime node's timers (a realtime "
+                              "run has no /clock)")
+
+    def _unreached(self, topology: Topology, full: dict) -> list:
+        """A note for each source that alone gives no node the bring-up starts a parameter."""
+        started = [*full.values(), f"{topology.namespace}/conductor", "/recorder", *ANY_NODE]
+        if topology.config.run["controller"] not in ("cns", "none"):
+            started.append(f"{topology.namespace}/{CONTROLLER}")
+        notes = []
+        for index, (words, _) in enumerate(self.sources):
+            if not any(self._overrides_alone(index, started).get(fqn) for fqn in started):
+                notes.append(f"{words} reaches no node of the graph (its nodes: "
+                             f"{', '.join(full.values())})")
+        return notes
 
 
-def reaches_every_node(node: str) -> bool:
-    """True for a rule's node key that every node takes: ``/**`` (or ``**``)."""
-    return node.strip("/") == "**"
-
-
-def _rule(node: str, name: str, value, text: str, source: str):
-    """The Rule of ``name`` (None if outside the schema's sections), ``value`` typed as rcl
-    read it and as the declared parameter must be; ConfigError naming ``source``."""
-    section, _, key = name.partition(".")
-    try:
-        if name in SET_BY_BRINGUP:
-            raise ConfigError(f"muscle-ros up sets {name} itself"
-                              + (" (give the file as its argument)" if name == "config" else ""))
-        if section not in SCHEMA or not key:
-            return None
-        table = _table(section)
-        if key not in table or table[key].type not in TYPES or name == "muscles.name":
-            raise ConfigError(f"{name} is no ROS parameter of the schema (README § Parameters)")
-        if section == "run" and not reaches_every_node(node):
-            raise ConfigError(f"{name} is the whole graph's (the conductor reads it too): "
-                              f"give it to every node ({EVERY_NODE}, or -p without a prefix)")
-        return Rule(section, key, _typed(name, table[key], value(), text), node, source)
-    except ConfigError as err:
-        raise ConfigError(f"{source}: {err}") from None
-
-
-def _command_line_rule(rule: str):
-    source = f"--ros-args -p {rule}"
-    name, sep, text = rule.partition(":=")
-    node, _, name = name.rpartition(":")
-    if not sep:
-        raise ConfigError(f"{source}: expected [NODE:]NAME:=VALUE")
-    if node and not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", node):
-        raise ConfigError(f"{source}: a -p prefix is a node's name (rcl refuses {node!r}): "
-                          f"use --params-file for a pattern or a namespace")
-    return _rule(node or EVERY_NODE, name, lambda: ros_value(text), text, source)
-
-
-def _flat(pairs: _Pairs, prefix: str = "") -> list:
-    """rcl's parameter names of a nested ``ros__parameters`` mapping, with their values:
-    ``{cns: {kp: …}}`` is ``cns.kp``."""
-    out = []
-    for key, value in pairs:
-        name = f"{prefix}{key}"
-        if isinstance(value, _Pairs) and not value:
-            raise ConfigError(f"{name}: an empty mapping is no value")
-        out += _flat(value, f"{name}.") if isinstance(value, _Pairs) else [(name, value)]
+def bookkeeping_file(topology: Topology, config_path, expect_recorder: bool) -> dict:
+    """A params file (as a mapping) of what the bring-up gives each node of the graph by
+    its full name; given after the user's arguments, it wins over a dump's bookkeeping
+    keys (rclpy applies a node's entries after the ``/**`` ones)."""
+    out = {}
+    for spec in topology.nodes:
+        own = {"config": str(config_path), "conducted": True, "expect_recorder": expect_recorder}
+        if spec.muscle:
+            own["muscle"] = spec.muscle
+        out[f"{topology.namespace}/{spec.name}"] = {"ros__parameters": own}
+    out[f"{topology.namespace}/conductor"] = {"ros__parameters": {
+        "config": str(config_path), "expect_recorder": expect_recorder}}
     return out
-
-
-def _node_entries(pairs: _Pairs, node: str = "") -> list:
-    """[(node key, its ros__parameters)] of a params file's mapping; nested node keys are
-    joined as rcl joins them (``left: {eye: …}`` is ``left/eye``)."""
-    out = []
-    for key, value in pairs:
-        if not isinstance(value, _Pairs) or (key == "ros__parameters" and not node):
-            raise ConfigError("not a ROS params file (NODE: {ros__parameters: {NAME: VALUE}})")
-        if key == "ros__parameters":
-            out.append((node, value))
-        else:
-            out += _node_entries(value, f"{node.rstrip('/')}/{key.lstrip('/')}" if node else key)
-    return out
-
-
-def _file_rules(path: str) -> list:
-    """The rules of a ROS params file (``NODE: {ros__parameters: {...}}``, every YAML
-    document of it), in file order."""
-    source = f"--params-file {path}"
-    try:
-        with open(path, encoding="utf-8") as fh:
-            events = _events(fh.read())
-        entries, i = [], 0
-        while i < len(events):
-            tree, i = _tree(events, i)
-            if not isinstance(tree, _Pairs):
-                raise ConfigError("not a ROS params file (NODE: {ros__parameters: {NAME: VALUE}})")
-            entries += [(node, _flat(params)) for node, params in _node_entries(tree)]
-    except OSError as err:
-        raise ConfigError(f"{source}: {err.strerror}") from None
-    except UnicodeDecodeError:
-        raise ConfigError(f"{source}: not UTF-8 text") from None
-    except ConfigError as err:
-        raise ConfigError(f"{source}: {err}") from None
-    out = []
-    for node, params in entries:
-        for name, value in params:
-            shown = (value.value if not isinstance(value, list)
-                     else "[" + ", ".join(e.value for e in value) + "]")
-            rule = _rule(node, name, lambda v=value, t=shown: _value(v, t), shown,
-                         f"{source}: {node}: {name}")
-            if rule is not None:
-                out.append(rule)
-    return out
-
-
-def rules(ros_args) -> list:
-    """The rules of ``ros_args`` that set a schema key, from ``-p``/``--param`` and from the
-    files of ``--params-file``, in the order rcl applies them (a later one wins), typed as
-    rcl and rclpy would type them. ConfigError (naming the rule) for a value of another
-    type, a key the schema does not have, a muscle's name, what ``muscle-ros up`` sets
-    itself, a -p prefix rcl refuses and a params file it cannot read. Names outside the
-    schema's sections (``use_sim_time``, …) are left to the nodes."""
-    ros_args = list(ros_args)
-    out = []
-    for flag, arg in zip(ros_args, ros_args[1:]):
-        if flag in ("-p", "--param"):
-            out.append(_command_line_rule(arg))
-        elif flag == "--params-file":
-            out += _file_rules(arg)
-    return [rule for rule in out if rule is not None]
-
-
-def node_pattern(node: str) -> re.Pattern:
-    """What a rule's node matches, as rclpy does it: the node's full name (``eye`` is
-    ``/eye``, not ``/left/eye``), ``*`` one name, ``**`` any."""
-    parts = node.lstrip("/").split("/")
-    return re.compile("".join("(/[^/]+)*" if p == "**" else "/[^/]+" if p == "*"
-                              else "/" + re.escape(p) for p in parts))
-
-
-def check_scoped(config: Config, given) -> None:
-    """ConfigError for a rule of ``given`` (:func:`rules`, in command-line order) that
-    reaches some nodes only (``-p NODE:NAME:=…``, a params file's ``/left/eye``) if it
-    reaches no node of the graph, none that has its parameter, or one that would refuse it
-    and takes no later rule of that key. It is checked on the config, not put in: the
-    other nodes do not take it."""
-    if all(reaches_every_node(rule.node) for rule in given):
-        return
-    topology = Topology(config)
-    full = {spec.name: f"{topology.namespace}/{spec.name}" for spec in topology.nodes}
-    reached_by = [[spec for spec in topology.nodes
-                   if reaches_every_node(rule.node)
-                   or node_pattern(rule.node).fullmatch(full[spec.name])] for rule in given]
-    for index, rule in enumerate(given):
-        if reaches_every_node(rule.node):
-            continue
-        name = f"{rule.section}.{rule.key}"
-        reached = reached_by[index]
-        having = [spec for spec in reached if name in fields(spec.kind)]
-        if not reached:
-            raise ConfigError(f"{rule.source}: {rule.node} reaches no node of the graph (its "
-                              f"nodes: {', '.join(full.values())})")
-        if not having:
-            raise ConfigError(f"{rule.source}: no node that {rule.node} reaches has the "
-                              f"parameter {name} ({', '.join(full[n.name] for n in reached)})")
-        replaced = {spec.name for later, nodes in zip(given[index + 1:], reached_by[index + 1:])
-                    if (later.section, later.key) == (rule.section, rule.key) for spec in nodes}
-        for spec in having:
-            if spec.name not in replaced:                  # else a later rule wins there
-                validate(overlay(config.as_dict(), rule.patch(spec.muscle or "*"), rule.source),
-                         rule.source)
