@@ -146,16 +146,18 @@ def test_bad_config_is_one_clear_error(tmp_path, ros_env):
     ("cns.kp:=-3.0", "{config} + --ros-args -p cns.kp:=-3.0: cns.kp: -3.0 is not >= 0"),
     ("cns.kp:=3", "--ros-args -p cns.kp:=3: cns.kp is a double, 3 reads as an integer "
                   "(write 3.0)"),
-    ("cns.kp:=[1.0, 2]", "--ros-args -p cns.kp:=[1.0, 2]: [1.0, 2]: an array's values must "
-                         "share one type (a double, an integer)"),
-    ("eye:eye.damping:=-1.0", "--ros-args -p eye:eye.damping:=-1.0: eye.damping: -1.0 is not >= 0"),
+    ("cns.kp:=[1.0, 2]", "--ros-args -p cns.kp:=[1.0, 2]: rcl refuses it (Sequence should be "
+                         "of same type. Value type 'integer' do not belong at line_num 1)"),
+    ("eye:eye.damping:=-1.0", "--ros-args -p eye:eye.damping:=-1.0: /eye: eye.damping: -1.0 is "
+                              "not >= 0"),
     ("cns.kpp:=1.0", "--ros-args -p cns.kpp:=1.0: cns.kpp is no ROS parameter of the schema "
                      "(README § Parameters)"),
     ("config:=other.yaml", "--ros-args -p config:=other.yaml: muscle-ros up sets config itself "
                            "(give the file as its argument)")])
 def test_a_bad_ros_parameter_is_one_line_before_anything_starts(tmp_path, ros_env, rule, error):
-    """What a node would refuse at its start (rclpy's types, the schema's ranges) or
-    ignore (a key the schema does not have), the bring-up refuses first: exit 2."""
+    """What a node would refuse at its start (rcl's syntax, rclpy's types, the schema's
+    ranges) or ignore (a key the schema does not have), the bring-up refuses first, rcl's
+    refusal in rcl's words: exit 2, one line on stdout."""
     config = write_config(tmp_path)
     result = cli(["up", config, "--ros-args", "-p", rule], ros_env, timeout=60)
     assert result.returncode == 2

@@ -171,7 +171,101 @@ def test_parameters_from_a_params_file_and_set_at_run_time(tmp_path, spawn, env)
     assert out["set_kp"] == [True, ""]
     assert out["alpha_after"] == pytest.approx(60.0 + 2000.0 * 0.001)    # took effect
     assert out["set_negative"][0] is False and "cns.kp: -1.0 is not >= 0" in out["set_negative"][1]
+    assert out["set_negative"][1].startswith("set_parameters cns.kp = -1.0: ")  # not the YAML's
+    assert str(config) not in out["set_negative"][1]
     assert out["set_rate"][0] is False and "read-only" in out["set_rate"][1]
+
+
+DUMP = r'''
+import json, sys
+import rclpy, yaml
+from rcl_interfaces.srv import GetParameters, ListParameters
+from rclpy.parameter import parameter_value_to_python
+rclpy.init()
+node = rclpy.create_node("dumper")
+target = sys.argv[1]
+listing = node.create_client(ListParameters, f"{target}/list_parameters")
+get = node.create_client(GetParameters, f"{target}/get_parameters")
+assert listing.wait_for_service(timeout_sec=30) and get.wait_for_service(timeout_sec=30)
+
+def call(client, request):
+    future = client.call_async(request)
+    rclpy.spin_until_future_complete(node, future, timeout_sec=10)
+    return future.result()
+
+names = call(listing, ListParameters.Request()).result.names
+params = {}                                       # as ros2 param dump writes it: nested by "."
+for name, value in zip(names, call(get, GetParameters.Request(names=names)).values):
+    where = params
+    *parts, last = name.split(".")
+    for part in parts:
+        where = where.setdefault(part, {})
+    value = parameter_value_to_python(value)
+    where[last] = list(value) if not isinstance(value, (bool, int, float, str)) else value
+print(json.dumps({"dump": yaml.dump({target: {"ros__parameters": params}}, default_flow_style=False)}))
+'''
+
+
+def test_a_ros2_param_dump_of_a_node_loads_back(tmp_path, spawn, env):
+    """`ros2 param dump /eye` (here: its list and get services, written as ros2param
+    writes them) of a conducted node, fed back to the bring-up with --params-file: its
+    bookkeeping keys are skipped with one note and the bring-up's own win at the node
+    (the dump's config names a run directory that is gone), the run ends well."""
+    config = write_config(tmp_path, duration=0.5)
+    node = spawn(node_argv("eye", "-p", f"config:={config}", "-p", "conducted:=true"), env=env,
+                 stderr=subprocess.PIPE, text=True)
+    text = probe(spawn, env, DUMP, "/eye")["dump"]
+    spawn.stop(node)
+    dump = yaml.safe_load(text)
+    assert {"config", "conducted", "expect_recorder", "use_sim_time", "run"} <= set(
+        dump["/eye"]["ros__parameters"])
+    dump["/eye"]["ros__parameters"]["config"] = str(tmp_path / "gone" / "config.yaml")
+    params = tmp_path / "eye_dump.yaml"
+    params.write_text(yaml.dump(dump, default_flow_style=False))
+    result = subprocess.run([sys.executable, "-m", "muscle_ros.bringup", str(config),
+                             "--ros-args", "--params-file", str(params)],
+                            env=env, cwd=REPO, capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stdout + result.stderr
+    notes = [line for line in result.stderr.splitlines() if line.startswith("note: ")]
+    assert notes == ["note: skipped for some nodes: conducted, config, expect_recorder, "
+                     "run.mode, run.rate_hz, use_sim_time (what the bring-up and the mode "
+                     "set, the graph's run.*: a ros2 param dump's bookkeeping)"], result.stderr
+    assert "done: 101 ticks" in result.stdout, result.stdout
+
+
+def test_a_set_is_validated_on_set_and_applied_post_set_at_a_reported_tick():
+    """ROS's design: the on-set callback only validates (no new block, nothing recorded);
+    the post-set callback applies from the node's next tick, logs and reports that tick;
+    the run's summary says a stepped run with a set is no longer reproducible."""
+    import rclpy
+    from rclpy.parameter import Parameter
+    from muscle_ros.bringup import reconcile
+    from muscle_ros.nodes.block_node import BlockNode
+    rclpy.init(args=["test"])
+    try:
+        node = BlockNode("cns")
+        block, config = node.block, node.config
+        for callback in node._on_set_parameters_callbacks:
+            assert callback([Parameter("cns.kp", value=2000.0)]).successful
+        assert (node.block, node.config, node.parameters_set) == (block, config, [])
+        assert not node.set_parameters([Parameter("cns.kp", value=-1.0)])[0].successful
+        assert (node.block, node.parameters_set) == (block, [])
+        node.tick = 1                                  # tick 0 done: 1 is next
+        assert node.set_parameters([Parameter("cns.kp", value=2000.0)])[0].successful
+        assert node.block is not block and node.config.cns["kp"] == 2000.0
+        assert node.fault_report()["parameters_set"] == [{"tick": 1, "cns.kp": 2000.0}]
+        report = node.fault_report()
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown()
+    summary = {"ticks": 100, "wall_s": 1.0}
+    lines, code = reconcile("stepped", summary, [report], None, False)
+    assert code == 0 and any(
+        line.startswith('parameters set during the run: {"cns": [{"tick": 1, "cns.kp": 2000.0}]}')
+        and line.endswith("this stepped run is not reproducible from its config")
+        for line in lines), lines
+    lines, _ = reconcile("stepped", summary, [{**report, "parameters_set": []}], None, False)
+    assert not any("parameters set" in line for line in lines)
 
 
 def test_stepped_nodes_use_sim_time(tmp_path):
