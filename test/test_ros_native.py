@@ -202,7 +202,8 @@ for name, value in zip(names, call(get, GetParameters.Request(names=names)).valu
         where = where.setdefault(part, {})
     value = parameter_value_to_python(value)
     where[last] = list(value) if not isinstance(value, (bool, int, float, str)) else value
-print(json.dumps({"dump": yaml.dump({target: {"ros__parameters": params}}, default_flow_style=False)}))
+dump = yaml.dump({target: {"ros__parameters": params}}, default_flow_style=False)
+print(json.dumps({"dump": dump}))
 '''
 
 

@@ -137,7 +137,8 @@ def test_ros_parameter_rules_become_the_last_config_layer(tmp_path):
     ("eye:cns.kp:=2.0", "no node that it reaches has the parameter cns.kp (/eye)"),
     ("*:eye.damping:=2.0", "rcl refuses it (Wildcard '*' is not implemented)"),
     ("eye:run.mode:=realtime", "/eye: run.mode is the whole graph's (the conductor reads it too)"),
-    ("medial_rectus:muscles.max_force:=0.0", "/medial_rectus: muscles[0].max_force: 0.0 is not > 0"),
+    ("medial_rectus:muscles.max_force:=0.0",
+     "/medial_rectus: muscles[0].max_force: 0.0 is not > 0"),
     ("muscles.name:=x", "muscles.name is no ROS parameter of the schema"),
     ("cns.kp:=[1.0, a]", "rcl refuses it (Sequence should be of same type. Value type 'string' "
                          "do not belong at line_num 1)")])

@@ -17,6 +17,7 @@ anything starts.
 """
 from __future__ import annotations
 
+import os
 import re
 from typing import NamedTuple
 
@@ -170,6 +171,7 @@ BOOKKEEPING = (*SET_BY_BRINGUP, "use_sim_time")
 the bring-up sets, and ``use_sim_time`` (the mode sets it)."""
 _WORDS = {Parameter.Type.BOOL: "a bool", Parameter.Type.INTEGER: "an integer",
           Parameter.Type.DOUBLE: "a double", Parameter.Type.STRING: "a string"}
+DISCOVERY = "ROS_AUTOMATIC_DISCOVERY_RANGE"
 _RCL_ERRORS = tuple(e for e in (getattr(_rclpy, "RCLError", None),
                                 getattr(_rclpy, "RCLInvalidROSArgsError", None),
                                 getattr(_rclpy, "UnknownROSArgsError", None)) if e)
@@ -184,7 +186,8 @@ def _rcl_message(err) -> str:
     if named is None:
         return f"--ros-args: rcl refuses them ({text})"
     words, why = named.groups()
-    return f"{'' if words.startswith('--params-file') else '--ros-args '}{words}: rcl refuses it ({why})"
+    prefix = "" if words.startswith("--params-file") else "--ros-args "
+    return f"{prefix}{words}: rcl refuses it ({why})"
 
 
 def node_overrides(ros_args, fqns) -> dict:
@@ -196,12 +199,18 @@ def node_overrides(ros_args, fqns) -> dict:
     rcl_logger = rclpy.logging.get_logger("rcl")
     level = rcl_logger.get_effective_level()
     rcl_logger.set_level(rclpy.logging.LoggingSeverity.FATAL)   # rcl's own line: said below
+    discovery = os.environ.get(DISCOVERY)
+    os.environ[DISCOVERY] = "OFF"               # rcl reads it at init: a participant alone
     try:
         context.init(["muscle-ros", "--ros-args", *ros_args], initialize_logging=False)
     except _RCL_ERRORS as err:
         raise ConfigError(_rcl_message(err)) from None
     finally:
         rcl_logger.set_level(level)
+        if discovery is None:
+            del os.environ[DISCOVERY]
+        else:
+            os.environ[DISCOVERY] = discovery
     try:
         out = {}
         for fqn in fqns:
@@ -242,7 +251,8 @@ def _typed(name: str, field, param: Parameter):
             hint = f" (write {param.value}.0)"
         elif field.type is list and param.type_ == Parameter.Type.INTEGER_ARRAY:
             hint = " (write each as a double: 1.0, not 1)"
-        want = "an array of doubles" if field.type is list else _WORDS[Parameter.Type(TYPES[field.type])]
+        want = ("an array of doubles" if field.type is list
+                else _WORDS[Parameter.Type(TYPES[field.type])])
         if param.type_ == Parameter.Type.NOT_SET:
             raise ConfigError(f"{name} is {want}, rcl reads no value for it (an empty array "
                               f"or mapping)")
