@@ -269,6 +269,37 @@ def test_a_set_is_validated_on_set_and_applied_post_set_at_a_reported_tick():
     assert not any("parameters set" in line for line in lines)
 
 
+SET_KP = r'''
+import json
+import rclpy
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+rclpy.init()
+node = rclpy.create_node("setter")
+put = node.create_client(SetParameters, "/cns/set_parameters")
+assert put.wait_for_service(timeout_sec=120)
+value = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=2000.0)
+future = put.call_async(SetParameters.Request(parameters=[Parameter(name="cns.kp", value=value)]))
+rclpy.spin_until_future_complete(node, future, timeout_sec=30)
+print(json.dumps({"successful": future.result().results[0].successful}))
+'''
+
+
+def test_a_set_during_a_stepped_run_is_in_its_summary(tmp_path, spawn, env):
+    """`ros2 param set /cns cns.kp …` (its set_parameters service) during a stepped run
+    under the bring-up: the node warns with the tick the set applies from, and the run's
+    summary names the set, that tick and that the run is no longer reproducible."""
+    config = write_config(tmp_path, duration=20.0, run={"layout": "single"})
+    up = Bringup(spawn, env, config)
+    assert probe(spawn, env, SET_KP, timeout=180) == {"successful": True}
+    assert up.wait() == 0, up.output
+    warned = int(up.find(r"cns\.kp = 2000\.0 from tick (\d+) ")[1].group(1))
+    summary = up.find(r"^parameters set during the run: (\{.*\}); .* this stepped run is not "
+                      r"reproducible from its config$")
+    assert summary is not None, up.output
+    assert json.loads(summary[1].group(1)) == {"cns": [{"tick": warned, "cns.kp": 2000.0}]}
+
+
 def test_stepped_nodes_use_sim_time(tmp_path):
     import rclpy
     from muscle_ros.nodes.block_node import BlockNode
