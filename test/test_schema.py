@@ -213,6 +213,30 @@ def test_a_params_file_rcl_or_rclpy_would_refuse_is_one_line(tmp_path, text, err
         resolve(REPO / "config/oculomotor.yaml", ros_args=["--params-file", str(params)])
 
 
+def test_a_dumps_bookkeeping_for_one_node_is_skipped_with_one_note(tmp_path, capsys):
+    """What the bring-up and the mode set, given one node (a ros2 param dump holds them),
+    is one note; use_sim_time: true for a node of a realtime run (no /clock: its timers
+    would never fire) and config for every node are refused."""
+    from muscle_ros.bringup import resolve
+    paper = REPO / "config/oculomotor.yaml"
+    params = tmp_path / "params.yaml"
+    params.write_text("/eye:\n  ros__parameters:\n    config: /gone.yaml\n    conducted: true\n"
+                      "    use_sim_time: true\n    run: {mode: stepped}\n"
+                      "    eye: {damping: 30.0}\n")
+    assert resolve(paper, ros_args=["--params-file", str(params)]).eye["damping"] == 20.0
+    assert capsys.readouterr().err.splitlines() == [
+        "note: skipped for some nodes: conducted, config, run.mode, use_sim_time (what the "
+        "bring-up and the mode set, the graph's run.*: a ros2 param dump's bookkeeping)"]
+    params.write_text("/eye:\n  ros__parameters:\n    use_sim_time: true\n")
+    with pytest.raises(ConfigError, match=re.escape(
+            f"--params-file {params}: /eye: use_sim_time: true holds a realtime node's timers")):
+        resolve(paper, mode="realtime", ros_args=["--params-file", str(params)])
+    params.write_text("/**:\n  ros__parameters:\n    config: /gone.yaml\n")
+    with pytest.raises(ConfigError, match=re.escape(
+            f"--params-file {params}: muscle-ros up sets config itself")):
+        resolve(paper, ros_args=["--params-file", str(params)])
+
+
 def test_a_params_file_as_rcl_nests_and_orders_it(tmp_path):
     """A comment-only file is empty; nested node keys join (left: {eye: …} is /left/eye);
     several YAML documents are read; rcl applies a node's entries in the order they were
