@@ -41,8 +41,8 @@ from pathlib import Path
 
 import yaml
 
-from .graph.build import config_notes
-from .graph.schema import ConfigError, default_config, load
+from .graph.config import OVERRIDES, add_overlay_argument, layered, say_notes
+from .graph.schema import ConfigError
 from .graph.topology import CLOCK_TOPIC, CONTROLLER, RECORDING_TOPIC, Topology
 
 POLL_S = 0.05
@@ -257,38 +257,25 @@ def environment(config) -> dict:
     return env
 
 
-OVERRIDES = {"mode": "mode", "duration": "duration_s", "rate": "rate_hz",
-             "controller": "controller", "layout": "layout", "namespace": "namespace"}
-"""Command-line option → run key it overrides."""
-
-
 def resolve(config_path=None, overlays=(), offline=False, ros_args=(), **options):
-    """Load and validate the file (default: the installed config) with its ``overlays``
-    (``--overlay``, in order), the command-line overrides of :data:`OVERRIDES`, then the
-    schema keys that ``-p`` rules and ``--params-file`` entries of ``ros_args`` set for
-    every node, as the last layers (errors in them name the command line or the rule). A
-    rule for some nodes (``eye:eye.damping:=…``) is checked on the result, not put in:
-    only those nodes take it. ``offline``: the commands that run the blocks themselves (simulate, sweep) put
-    the built-in CNS in its slot."""
-    given = {k: v for k, v in options.items() if v is not None}
-    source = "the command line (" + ", ".join(
-        f"--{k} {v:g}" if isinstance(v, float) else f"--{k} {v}" for k, v in given.items()) + ")"
-    run = {OVERRIDES[k]: v for k, v in given.items()}
-    if offline:
-        run["controller"] = "cns"
-    patches = [({"run": run}, source)] if run else []
-    ros_rules = []
+    """The layers of :func:`muscle_ros.graph.config.layered` (file, ``overlays``, the
+    command-line overrides of :data:`OVERRIDES`), then the schema keys that ``-p`` rules
+    and ``--params-file`` entries of ``ros_args`` set for every node, as the last layers
+    (errors in them name the command line or the rule). A rule for some nodes
+    (``eye:eye.damping:=…``) is checked on the result, not put in: only those nodes take
+    it. ``offline``: the commands that run the blocks themselves put the built-in CNS in
+    its slot."""
+    patches, ros_rules = [], []
     if any(arg in ("-p", "--param", "--params-file") for arg in ros_args):
         from .nodes.parameters import reaches_every_node, rules
         ros_rules = rules(ros_args)
         patches += [(rule.patch(), rule.source) for rule in ros_rules
                     if reaches_every_node(rule.node)]
-    config = load(config_path or default_config(), overlays, patches)
+    config = layered(config_path, overlays, patches, offline, **options)
     if ros_rules:
         from .nodes.parameters import check_scoped
         check_scoped(config, ros_rules)
-    for note in config_notes(config):
-        print(f"note: {note}", file=sys.stderr)
+    say_notes(config)
     return config
 
 
@@ -519,12 +506,6 @@ def add_arguments(parser: argparse.ArgumentParser):
                         help="keep the run directory (kept anyway when the run fails)")
     parser.epilog = ("Anything after --ros-args goes to every node, e.g. "
                      "--ros-args --log-level debug")
-
-
-def add_overlay_argument(parser: argparse.ArgumentParser):
-    parser.add_argument("--overlay", action="append", default=[], metavar="FILE",
-                        dest="overlays", help="a YAML overlay on the config (repeatable, "
-                        "applied in order; config/overlays/)")
 
 
 def run_from_args(args, ros_args) -> int:

@@ -5,7 +5,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from muscle_ros.graph.schema import SCHEMA, ConfigError, load, parameter_table, validate
+from muscle_ros.graph.schema import SCHEMA, ConfigError, load, parameters_markdown, validate
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -57,11 +57,23 @@ def test_missing_and_malformed_files(tmp_path):
         load(bad)
 
 
-def test_readme_parameter_table_is_the_schema():
-    """The README's table is `muscle-ros config --table`, key for key."""
-    assert parameter_table() in (REPO / "README.md").read_text()
-    keys = {k for fields in SCHEMA.values() for k in (fields[0] if isinstance(fields, list) else fields)}
-    assert all(f".{key}`" in parameter_table() for key in keys)
+def test_docs_parameters_is_generated_from_the_schema():
+    """docs/parameters.md is `muscle-ros config --markdown` to the byte, every key in it."""
+    committed = (REPO / "docs/parameters.md").read_text()
+    assert committed == parameters_markdown(), \
+        "docs/parameters.md is stale: muscle-ros config --markdown > docs/parameters.md"
+    keys = {f"{section}{'[]' if isinstance(fields, list) else ''}.{key}"
+            for section, fields in SCHEMA.items()
+            for key in (fields[0] if isinstance(fields, list) else fields)}
+    rows = re.findall(r"^\| `([a-z_\[\]]+\.[a-z_0-9]+)` \|", committed, re.M)
+    assert sorted(rows) == sorted(keys)
+
+
+def test_config_markdown_prints_the_file(capsys):
+    from muscle_ros.cli import main
+    with pytest.raises(SystemExit) as end:
+        main(["config", "--markdown"])
+    assert end.value.code == 0 and capsys.readouterr().out == parameters_markdown()
 
 
 def test_as_dict_round_trips():
@@ -73,7 +85,7 @@ def test_as_dict_round_trips():
 def test_a_delay_the_rate_cannot_resolve_is_said(capsys):
     """delays.* run as round(delay·rate) ticks; a delay that is not whole ticks is one note
     on stderr naming key, ticks and rate; at 1 kHz the 18 ms are whole ticks."""
-    from muscle_ros.bringup import resolve
+    from muscle_ros.graph.config import resolve
     delayed = REPO / "config/overlays/delayed.yaml"
     config = resolve(REPO / "config/oculomotor.yaml", [delayed])
     assert config.delays == {"efferent_ms": 18.0, "afferent_ms": 18.0}
@@ -87,7 +99,7 @@ def test_a_delay_the_rate_cannot_resolve_is_said(capsys):
 def test_calibrated_spindles_silent_at_rest_are_said(tmp_path, capsys):
     """spindle.model: calibrated fires nothing at the paper preset's 0.5 L/L_o (fitted on
     0.95–1.08): one note; at the human preset's 1.0 it fires and nothing is said."""
-    from muscle_ros.bringup import resolve
+    from muscle_ros.graph.config import resolve
     overlay = tmp_path / "calibrated.yaml"
     overlay.write_text("spindle: {model: calibrated}\n")
     resolve(REPO / "config/oculomotor.yaml", [overlay])

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from graphtools import REPO, cli, run_env, write_config
-from muscle_ros.bringup import resolve
+from muscle_ros.graph.config import resolve
 from muscle_ros.graph.blocks import muscle_topics
 from muscle_ros.graph.build import spinal_block
 from muscle_ros.graph.schema import ConfigError, load, validate
@@ -125,7 +125,7 @@ def test_reflex_grows_with_velocity_and_has_the_loop_latency(tmp_path):
     pool saturates; the latency is the loop's: afferent 9 + Ia 1 + efferent 9 ms plus one
     tick per edge (eye → muscle → spindle → segment → muscle: 4 ms at 1 kHz) = 23 ms."""
     config = resolve(PRESET, [SPINAL])
-    report = reflex.main(config, [0.25, 0.5, 1.0], tmp_path)
+    report = reflex.write_report(config, [0.25, 0.5, 1.0], tmp_path)
     peaks = [r["peak_reflex_force"] for r in report["ramps"]]
     assert peaks[0] > 0 and peaks[0] < peaks[1] < peaks[2]
     assert all(r["reflex_latency_ms"] == pytest.approx(23.0) for r in report["ramps"])
@@ -149,7 +149,7 @@ def test_a_delay_the_rate_cannot_resolve_is_one_line_and_exit_2(tmp_path, ros_en
 
 def test_reflex_needs_the_segment():
     with pytest.raises(ConfigError, match="spinal.enabled is false"):
-        reflex.main(load(PRESET), [1.0], "unused")
+        reflex.write_report(load(PRESET), [1.0], "unused")
 
 
 def test_overlays_apply_in_order_and_by_muscle(tmp_path):

@@ -164,7 +164,7 @@ def coarse_force_velocity(config: Config) -> list:
 
 
 def config_notes(config: Config) -> list:
-    """What a command says on stderr before it runs ``config`` (``bringup.resolve``)."""
+    """What a command says on stderr before it runs ``config`` (``graph.config.resolve``)."""
     return (rounded_delays(config) + silent_calibrated_spindles(config)
             + coarse_force_velocity(config))
 

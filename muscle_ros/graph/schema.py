@@ -522,15 +522,45 @@ def load(path, overlays=(), patches=()) -> Config:
 
 
 def parameter_table() -> str:
-    """Markdown table of every key (the README's parameter table)."""
-    rows = ["| key | type | unit | default | set at run time | meaning |",
-            "|---|---|---|---|---|---|"]
+    """Markdown table of every key: type, unit, default, allowed values, whether a running
+    node takes a new value, meaning (``muscle-ros config --table``)."""
+    rows = ["| key | type | unit | default | allowed | set at run time | meaning |",
+            "|---|---|---|---|---|---|---|"]
     for section, fields in SCHEMA.items():
         if isinstance(fields, list):
             fields, section = fields[0], f"{section}[]"
         for key, f in fields.items():
-            default = "required" if f.default is None else f"`{f.default}`"
+            default = ("required" if f.default is None
+                       else '`""`' if f.default == "" else f"`{f.default}`")
             dynamic = "yes" if f.dynamic else ""
+            allowed = f.check_doc.replace("|", ", ")
+            doc = f.doc.replace("|", "\\|")           # a bare | would end the cell
             rows.append(f"| `{section}.{key}` | {f.type.__name__} | {f.unit} | {default} | "
-                        f"{dynamic} | {f.doc} |")
+                        f"{allowed} | {dynamic} | {doc} |")
     return "\n".join(rows)
+
+
+PARAMETERS_HEAD = """\
+# Parameters
+
+Every key of the configuration schema (`muscle_ros/graph/schema.py`), validated once when a
+file is read: an unknown key, a wrong type or a value outside "allowed" is one message
+naming the file and the key, exit 2. A YAML file sets any of them (`config/oculomotor.yaml`);
+an overlay (`--overlay FILE`) or the command line (`--rate`, `--duration`, `--mode`, ...;
+`--ros-args -p KEY:=VALUE`) layers on top, in that order. Every node declares the keys its
+kind reads as ROS parameters under these names, with this type, unit, meaning and range
+(`ros2 param describe`); those marked "set at run time" take a new value from `ros2 param
+set`, the others are read-only ([running.md](running.md) § ROS parameters).
+
+A per-muscle key is given per entry of the `muscles` list (`muscles[].name`), in a sweep as
+`muscles.KEY` (every muscle) or `muscles[i].KEY` ([running.md](running.md) § Sweeps).
+
+This file is generated: `muscle-ros config --markdown > docs/parameters.md`
+(test/test_schema.py checks that it is up to date).
+
+"""
+
+
+def parameters_markdown() -> str:
+    """docs/parameters.md: :data:`PARAMETERS_HEAD` and :func:`parameter_table`."""
+    return PARAMETERS_HEAD + parameter_table() + "\n"

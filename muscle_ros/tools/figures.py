@@ -6,7 +6,6 @@ its object API (``matplotlib.figure.Figure``), so no GUI backend is needed.
 """
 from __future__ import annotations
 
-import argparse
 import io
 from pathlib import Path
 
@@ -18,7 +17,7 @@ from muscle_ros.models import (TABLE_7_ALPHA, BrownModel, ControlModel, Evaluati
                                EyePlant, EyeState, SpindleIa, SpindleII, WintersModel)
 from muscle_ros.graph.schema import SPINDLE
 from muscle_ros.models.identify import evaluation_rest_lengths
-from muscle_ros.tools import spinal_figures
+from muscle_ros.tools import command, spinal_figures
 
 DPI = 100
 RAMP_SPEEDS = (5.0, 10.0, 25.0, 50.0)          # mm/s
@@ -317,15 +316,24 @@ def render_all(out_dir, only=None, spindle_reference_length=REFERENCE_LENGTH,
     return paths
 
 
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog='muscle-ros figures', description=__doc__.split('\n')[0])
+def arguments(parser):
     parser.add_argument('--out', default='docs/figures', help='output directory')
-    parser.add_argument('--only', nargs='*', choices=sorted(FIGURES), help='subset to render')
+    parser.add_argument('--only', nargs='+', choices=sorted(FIGURES), metavar='FIGURE',
+                        help=f"render only these: {', '.join(FIGURES)}")
     parser.add_argument('--spindle-reference-length', type=float, default=REFERENCE_LENGTH,
                         help='L [L/L_o] of zero spindle stretch (fig10)')
     parser.add_argument('--optimal-length-mm', type=float, default=OPTIMAL_LENGTH_MM,
                         help='L_o in mm for the spindle stretch (fig10)')
-    args = parser.parse_args(argv)
+
+
+def main(argv=None) -> int:
+    """``muscle-ros figures`` → exit code 0; prints the path of every figure written."""
+    parser = command.parser('figures', __doc__)
+    arguments(parser)
+    return command.run(_figures, parser.parse_args(argv))
+
+
+def _figures(args) -> int:
     for path in render_all(args.out, args.only, args.spindle_reference_length,
                            args.optimal_length_mm):
         print(path)

@@ -26,9 +26,11 @@ from pathlib import Path
 
 import numpy as np
 
+from ..graph.config import add_overlay_argument, resolve
 from ..graph.schema import STRETCH, Config, ConfigError, validate
 from ..graph.simulate import muscle_topics, run_config
 from ..graph.topology import Topology
+from . import command
 
 ONSET_FRACTION = 0.05
 HOLD_S = 0.3                 # after the ramp: the hold in which the reflex settles
@@ -150,7 +152,7 @@ def plot_tap(tap: dict, trace: dict, config: Config, muscle: str, unit: str, out
     return save_figure(fig, out, 120)
 
 
-def main(config: Config, velocities, out_dir, muscle=None, amplitude=STRETCH["amplitude"].default,
+def write_report(config: Config, velocities, out_dir, muscle=None, amplitude=STRETCH["amplitude"].default,
          graph=False) -> dict:
     """Run the ramps and the tap (module doc); → {"ramps": [...], "tap": {...}}."""
     if not config.spinal["enabled"]:
@@ -182,3 +184,47 @@ def main(config: Config, velocities, out_dir, muscle=None, amplitude=STRETCH["am
     plot_velocity(ramps, unit, muscle, out_dir / "reflex_velocity.png")
     plot_tap(tap, tap_trace, tap_config, muscle, unit, out_dir / "reflex_tap.png")
     return report
+
+
+def arguments(parser):
+    parser.add_argument("config")
+    add_overlay_argument(parser)
+    parser.add_argument("--velocities", default="0.5,1,2,4", metavar="V,V,...",
+                        help="ramp velocities [L_o/s]")
+    parser.add_argument("--amplitude", type=float, default=STRETCH["amplitude"].default,
+                        metavar="L_O", help="ramp stretch [L_o]")
+    parser.add_argument("--muscle", help="the stretched muscle (default: the first)")
+    parser.add_argument("--rate", type=float, metavar="HZ")
+    parser.add_argument("--graph", action="store_true",
+                        help="also run each ramp as a stepped ROS graph and compare to offline")
+    parser.add_argument("--out", required=True, metavar="DIR")
+
+
+def main(argv=None) -> int:
+    """``muscle-ros reflex`` (module doc) → exit code: 0, 1 if a graph run differs from
+    offline, 2 for bad input."""
+    parser = command.parser("reflex", __doc__)
+    arguments(parser)
+    return command.run(_reflex, parser.parse_args(argv))
+
+
+def _reflex(args) -> int:
+    velocities = command.number_list(args.velocities, "--velocities",
+                                     "positive L_o/s like 0.5,1,2,4", positive=True)
+    config = resolve(args.config, args.overlays, rate=args.rate)
+    report = write_report(config, velocities, args.out, args.muscle, args.amplitude,
+                          args.graph)
+    unit = report["force_unit"]
+    for label, r in [*(("ramp", r) for r in report["ramps"]), ("tap ", report["tap"])]:
+        latency = r["reflex_latency_ms"]
+        print(f"{label} {r['velocity_L0_per_s']:6g} L_o/s  peak reflex force "
+              f"{r['peak_reflex_force']:.4g} {unit}  latency "
+              f"{'—' if latency is None else f'{latency:.1f} ms'}")
+    if args.graph:
+        print(f"graph run equals offline: {report['graph_equals_offline']}")
+    print(f"wrote {args.out}/reflex.json, tap.json, reflex_velocity.png, reflex_tap.png")
+    return 0 if all(report.get("graph_equals_offline", [True])) else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -24,9 +24,11 @@ from pathlib import Path
 import numpy as np
 
 from ..graph import build
+from ..graph.config import resolve
 from ..graph.schema import ConfigError, Config, validate
 from ..graph.simulate import TARGET_TOPIC, eye_topic, muscle_topics, run_config
 from ..models import main_sequence as norms
+from . import command
 
 STEP_TIME_S = 0.05
 WINDOW_S = 0.6
@@ -182,7 +184,8 @@ def plot_traces(series: dict, muscles, out, latency_s: float) -> Path:
     return save_figure(fig, out, 100)
 
 
-def main(config: Config, amplitudes, out_dir) -> dict:
+def write_report(config: Config, amplitudes, out_dir) -> dict:
+    """Run and measure a saccade per amplitude [°]; write the JSON and plots to ``out_dir``."""
     out_dir = Path(out_dir)
     results, series = run_saccades(config, amplitudes)
     report = {"config": config.source, "rate_hz": config.run["rate_hz"],
@@ -195,3 +198,42 @@ def main(config: Config, amplitudes, out_dir) -> dict:
     plot_traces(series, [m["name"] for m in config.muscles], out_dir / "saccade_traces.png",
                 config.cns["latency_s"])
     return report
+
+
+def print_report(report: dict) -> None:
+    for r in report["saccades"]:
+        if "error" in r:
+            print(f"{r['amplitude_target_deg']:5g}°  {r['error']}")
+            continue
+        n = r["norm"]
+        print(f"{r['amplitude_target_deg']:5g}°  peak {r['peak_velocity_deg_s']:6.1f} °/s "
+              f"(norm {n['peak_velocity_mean_deg_s']:.0f} ± {n['peak_velocity_sd_deg_s']:.0f})  "
+              f"duration {r['duration_ms']:5.1f} ms (Carpenter {n['duration_carpenter_ms']:.1f})  "
+              f"overshoot {r['overshoot_percent']:4.1f} %  error {r['final_error_deg']:.3f}°  "
+              f"{'pass' if r['pass'] else 'FAIL'}")
+
+
+def arguments(parser):
+    parser.add_argument("config")
+    parser.add_argument("--amplitudes", default="2,5,10,15,20,30", metavar="DEG,DEG,...")
+    parser.add_argument("--rate", type=float, metavar="HZ")
+    parser.add_argument("--out", required=True, metavar="DIR")
+
+
+def main(argv=None) -> int:
+    """``muscle-ros saccades`` (module doc) → exit code: 0, 2 for bad input."""
+    parser = command.parser("saccades", __doc__)
+    arguments(parser)
+    return command.run(_saccades, parser.parse_args(argv))
+
+
+def _saccades(args) -> int:
+    amplitudes = command.number_list(args.amplitudes, "--amplitudes", "degrees like 2,5,10")
+    report = write_report(resolve(args.config, rate=args.rate), amplitudes, args.out)
+    print_report(report)
+    print(f"wrote {args.out}/saccades.json, main_sequence.png, saccade_traces.png")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,4 +1,4 @@
-"""`muscle-ros sweep`: many configurations of the offline loop at once (README § Sweeps).
+"""`muscle-ros sweep`: many configurations of the offline loop at once (docs/running.md § Sweeps).
 
     muscle-ros sweep CONFIG --set cns.kp=1000:8000:8 --set eye.damping=10,20,40
                      [--duration S] [--rate HZ] [--batch N] --out DIR
@@ -30,14 +30,15 @@ from pathlib import Path
 
 import numpy as np
 
-from ..bringup import resolve
 from ..graph.blocks import (TARGET_TOPIC, EyeBlock, MuscleBlock, SpindleBlock, TargetBlock,
                             eye_topic, muscle_topics)
 from ..graph.cns import CnsBlock
+from ..graph.config import add_overlay_argument, resolve
 from ..graph.schema import SCHEMA, SPINAL_DELAYS, Config, ConfigError, validate
 from ..graph.simulate import run
 from ..graph.spinal import DescendingCommands, SpinalSegmentBlock
 from ..graph.topology import Topology
+from . import command
 
 BATCHED = {
     "cns": ("co_contraction", "alpha_max", "kp", "ki", "gamma", "estimate_time_constant_s",
@@ -70,7 +71,7 @@ METRICS = {
     "diverged": "1 if |θ| exceeded π/2 rad (no eye turns that far) or became non-finite; "
                 "the error metrics (rad, s, %) of such a run are NaN",
 }
-"""The columns after the swept keys (README § Sweeps)."""
+"""The columns after the swept keys (docs/running.md § Sweeps)."""
 ERRORS = ("rms_error_rad", "final_error_rad", "settle_time_s_mean", "settle_time_s_max",
           "overshoot_percent_max")
 STEPPABLE = (TargetBlock, CnsBlock, MuscleBlock, SpindleBlock, EyeBlock, SpinalSegmentBlock)
@@ -353,29 +354,43 @@ def plot(path_csv, axes: list, out, metric: str = "rms_error_rad"):
     return out
 
 
+def arguments(parser):
+    parser.add_argument("config")
+    add_overlay_argument(parser)
+    parser.add_argument("--set", action="append", required=True, metavar="KEY=A:B:N|V1,V2,...",
+                        help="an axis of the sweep (docs/running.md § Sweeps); several: "
+                        "their product")
+    parser.add_argument("--duration", type=float, metavar="S")
+    parser.add_argument("--rate", type=float, metavar="HZ")
+    parser.add_argument("--batch", type=int, default=256, metavar="N",
+                        help="runs per chunk (rows are written per chunk)")
+    parser.add_argument("--out", required=True, metavar="DIR")
 
-def main(args) -> int:
-    """``muscle-ros sweep`` (module doc; ``args`` from the CLI's parser) → exit code: 0,
-    2 for bad input (one line), 130 on Ctrl-C (the finished chunks' rows kept)."""
+
+def main(argv=None) -> int:
+    """``muscle-ros sweep`` (module doc) → exit code: 0, 2 for bad input (one line), 130
+    on Ctrl-C (the finished chunks' rows kept)."""
+    parser = command.parser("sweep", __doc__)
+    arguments(parser)
+    return command.run(_sweep, parser.parse_args(argv))
+
+
+def _sweep(args) -> int:
     started = time.monotonic()
-    try:
-        base = resolve(args.config, args.overlays, duration=args.duration, rate=args.rate,
-                       offline=True)
-        if args.batch < 1:
-            raise SweepError(f"--batch {args.batch}: must be >= 1")
-        axes = [parse_axis(text, base) for text in args.set]
-        check_steppable(base)
-        runs = run_configs(base, axes)
-    except (ConfigError, SweepError) as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
+    base = resolve(args.config, args.overlays, duration=args.duration, rate=args.rate,
+                   offline=True)
+    if args.batch < 1:
+        raise SweepError(f"--batch {args.batch}: must be >= 1")
+    axes = [parse_axis(text, base) for text in args.set]
+    check_steppable(base)
+    runs = run_configs(base, axes)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    command = ["muscle-ros", "sweep", args.config, *[a for s in args.set for a in ("--set", s)]]
+    argv = ["muscle-ros", "sweep", args.config, *[a for s in args.set for a in ("--set", s)]]
     for option in ("duration", "rate", "batch"):
         if getattr(args, option) is not None:
-            command += [f"--{option}", str(getattr(args, option))]
-    summary = {"command": command + ["--out", args.out], "config": args.config,
+            argv += [f"--{option}", str(getattr(args, option))]
+    summary = {"command": argv + ["--out", args.out], "config": args.config,
                "duration_s": base.run["duration_s"], "rate_hz": base.run["rate_hz"],
                "batch": args.batch, "runs": len(runs), "keys": [a.name for a in axes],
                "metrics": METRICS}
@@ -399,3 +414,7 @@ def main(args) -> int:
     print(f"wrote {out}/sweep.csv ({written} rows), sweep.png, sweep.json"
           f"{write_parquet(out / 'sweep.csv')}")
     return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
