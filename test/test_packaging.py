@@ -215,3 +215,44 @@ def test_colcon_build_layout(tmp_path, other_python_env):
                          text=True, timeout=120, start_new_session=True)
     assert res.returncode == 0, res.stdout[-4000:] + res.stderr[-4000:]
     assert res.stdout.splitlines()[0] == str(prefix / 'lib' / PKG / 'muscle-ros')
+
+
+# ------------------------------------------------------------------ the public API
+
+def test_public_api_names_resolve_without_rclpy_at_import():
+    """Every name of muscle_ros.__all__ resolves; `import muscle_ros` alone loads
+    neither rclpy nor numpy (the names load on first use)."""
+    code = ("import sys, muscle_ros; heavy = sorted({m.split('.')[0] for m in sys.modules} "
+            "& {'rclpy', 'numpy'}); "
+            "missing = [n for n in muscle_ros.__all__ if getattr(muscle_ros, n, None) is None]; "
+            "print(heavy, missing)")
+    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                         check=True).stdout
+    assert out.strip() == '[] []'
+
+
+def test_public_api_names_what_the_examples_use():
+    import muscle_ros
+    assert {'load', 'resolve', 'Topology', 'simulate', 'Port', 'BlockNode', 'spin',
+            'ControlModel', 'SpindleII', 'EyePlant'} <= set(muscle_ros.__all__)
+    with pytest.raises(AttributeError):
+        muscle_ros.no_such_name
+
+
+def _muscle_ros_imports(path):
+    """(line, module) of every import of muscle_ros or one of its modules in ``path``."""
+    out = []
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            out += [(node.lineno, a.name) for a in node.names if a.name.startswith(PKG)]
+        elif isinstance(node, ast.ImportFrom) and (node.module or '').startswith(PKG):
+            out.append((node.lineno, node.module))
+    return out
+
+
+def test_examples_import_only_the_top_level_package():
+    sources = sorted((REPO / 'examples').rglob('*.py'))
+    assert sources
+    imports = {f'{p.relative_to(REPO)}:{line}': module
+               for p in sources for line, module in _muscle_ros_imports(p)}
+    assert imports and set(imports.values()) == {PKG}, imports

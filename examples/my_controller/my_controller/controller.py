@@ -1,5 +1,6 @@
 """A custom CNS controller for muscle_ros: PI control on the angle read from the Spindle II
 rates (compare muscle_ros.graph.cns, which adds gating, re-acquisition and more).
+It imports only the public API, ``muscle_ros`` itself.
 
 Run it in the CNS slot:   muscle-ros up config/oculomotor.yaml --controller my_controller/controller
 or start it yourself:     muscle-ros up config/oculomotor.yaml --controller none
@@ -10,9 +11,7 @@ the II rates, and sends no γ (the spindles then read ``cns.gamma``).
 """
 import math
 
-from muscle_ros.graph.blocks import SCALAR, TARGET_TOPIC, Port, muscle_topics
-from muscle_ros.graph.build import cns_block
-from muscle_ros.nodes.block_node import BlockNode, spin
+from muscle_ros import SCALAR, TARGET_TOPIC, BlockNode, Port, cns_block, muscle_topics, spin
 
 REST_RATE = 60.0           # pps to both muscles at zero command
 ALPHA_MAX = 90.0           # pps: L0(α) is shortest near 92 pps, a stronger drive pulls less
