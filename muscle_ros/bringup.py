@@ -41,8 +41,9 @@ from pathlib import Path
 
 import yaml
 
-from .graph.config import OVERRIDES, add_overlay_argument, layered, say_notes
-from .graph.schema import ConfigError
+from .graph.build import config_notes
+from .graph.config import OVERRIDES, add_overlay_argument, command_line
+from .graph.schema import ConfigError, default_config, load
 from .graph.topology import CLOCK_TOPIC, CONTROLLER, RECORDING_TOPIC, Topology
 
 POLL_S = 0.05
@@ -258,24 +259,26 @@ def environment(config) -> dict:
 
 
 def resolve(config_path=None, overlays=(), offline=False, ros_args=(), **options):
-    """The layers of :func:`muscle_ros.graph.config.layered` (file, ``overlays``, the
-    command-line overrides of :data:`OVERRIDES`), then the schema keys that ``-p`` rules
-    and ``--params-file`` entries of ``ros_args`` set for every node, as the last layers
-    (errors in them name the command line or the rule). A rule for some nodes
-    (``eye:eye.damping:=…``) is checked on the result, not put in: only those nodes take
-    it. ``offline``: the commands that run the blocks themselves put the built-in CNS in
-    its slot."""
-    patches, ros_rules = [], []
+    """Load and validate the file (default: the installed config) with its ``overlays``
+    (``--overlay``, in order), the command-line overrides of :data:`OVERRIDES`, then the
+    schema keys that ``-p`` rules and ``--params-file`` entries of ``ros_args`` set for
+    every node, as the last layers (errors in them name the command line or the rule). A
+    rule for some nodes (``eye:eye.damping:=…``) is checked on the result, not put in:
+    only those nodes take it. ``offline``: the commands that run the blocks themselves (simulate, sweep) put
+    the built-in CNS in its slot."""
+    patches = command_line(offline, **options)          # graph/config.py's layering
+    ros_rules = []
     if any(arg in ("-p", "--param", "--params-file") for arg in ros_args):
         from .nodes.parameters import reaches_every_node, rules
         ros_rules = rules(ros_args)
         patches += [(rule.patch(), rule.source) for rule in ros_rules
                     if reaches_every_node(rule.node)]
-    config = layered(config_path, overlays, patches, offline, **options)
+    config = load(config_path or default_config(), overlays, patches)
     if ros_rules:
         from .nodes.parameters import check_scoped
         check_scoped(config, ros_rules)
-    say_notes(config)
+    for note in config_notes(config):
+        print(f"note: {note}", file=sys.stderr)
     return config
 
 
@@ -487,7 +490,7 @@ def split_ros_args(argv: list) -> tuple[list, list]:
 
 
 def add_arguments(parser: argparse.ArgumentParser):
-    parser.add_argument("config", nargs="?", help="YAML file (README § Parameters; default: "
+    parser.add_argument("config", nargs="?", help="YAML file (docs/parameters.md; default: "
                         "the installed config/oculomotor.yaml)")
     add_overlay_argument(parser)
     parser.add_argument("--mode", choices=["realtime", "stepped"])

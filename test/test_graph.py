@@ -16,8 +16,8 @@ from graphtools import (EYE, MUSCLES, REPO, TARGET, bag_series, cli, mcap_counts
 from muscle_ros.bag import message_counts, read_bag
 from muscle_ros.graph.blocks import muscle_topics
 
-SACCADE_TOLERANCE_RAD = 0.005     # |θ − θ*| at the end of the fixation (README)
-REALTIME_TOLERANCE_RAD = 0.005    # |θ_realtime − θ_offline| tick by tick (README)
+SACCADE_TOLERANCE_RAD = 0.005     # |θ − θ*| at the end of the fixation (docs/running.md § Tests)
+REALTIME_TOLERANCE_RAD = 0.005    # |θ_realtime − θ_offline| tick by tick (docs/running.md § Timing modes)
 
 pytestmark = pytest.mark.ros
 
@@ -150,7 +150,7 @@ def test_bad_config_is_one_clear_error(tmp_path, ros_env):
                          "share one type (a double, an integer)"),
     ("eye:eye.damping:=-1.0", "--ros-args -p eye:eye.damping:=-1.0: eye.damping: -1.0 is not >= 0"),
     ("cns.kpp:=1.0", "--ros-args -p cns.kpp:=1.0: cns.kpp is no ROS parameter of the schema "
-                     "(README § Parameters)"),
+                     "(docs/parameters.md)"),
     ("config:=other.yaml", "--ros-args -p config:=other.yaml: muscle-ros up sets config itself "
                            "(give the file as its argument)")])
 def test_a_bad_ros_parameter_is_one_line_before_anything_starts(tmp_path, ros_env, rule, error):

@@ -7,6 +7,7 @@ check both (the colcon one is slow: `make soak`).
 """
 
 import ast
+import re
 import importlib
 import importlib.metadata
 import os
@@ -256,3 +257,28 @@ def test_examples_import_only_the_top_level_package():
     imports = {f'{p.relative_to(REPO)}:{line}': module
                for p in sources for line, module in _muscle_ros_imports(p)}
     assert imports and set(imports.values()) == {PKG}, imports
+
+
+def _readme_python():
+    return re.findall(r"```python\n(.*?)```", (REPO / 'README.md').read_text(), re.S)
+
+
+def test_readme_python_runs_offline():
+    """The README's first snippet: load and simulate the paper preset."""
+    scope = {}
+    exec(_readme_python()[0], scope)
+    config = scope['config']
+    assert len(scope['theta']) == config.steps + 1 and scope['theta'][0] == 0.0
+
+
+def test_readme_controller_is_a_block_of_the_contract():
+    """The README's controller, without its spin(), in the CNS slot of the offline loop."""
+    import muscle_ros
+    code = _readme_python()[1]
+    scope = {}
+    exec(code[:code.index('spin(lambda')], scope)
+    config = muscle_ros.load(REPO / 'config/oculomotor.yaml')
+    blocks = [n.block for n in muscle_ros.Topology(config).nodes if n.name != 'cns']
+    trace = muscle_ros.run_blocks([*blocks, scope['Tonic'](config)], 10, config.dt)
+    for m in config.muscles:
+        assert trace[muscle_ros.muscle_topics(m['name'])['alpha']] == [60.0] * 11

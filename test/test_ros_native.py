@@ -1,5 +1,5 @@
 """The package as a ROS user meets it: a node alone, real parameters, sim time, namespaces,
-an open controller slot, no stalls, the bring-up's options (README § Running).
+an open controller slot, no stalls, the bring-up's options (docs/running.md).
 
 Real processes on a DDS domain of each test's own (graphtools.run_env). Every assertion is
 on what arrived, never on how fast.

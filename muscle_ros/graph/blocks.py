@@ -20,7 +20,7 @@ Values: a ``SCALAR`` port carries a float (std_msgs/Float64); a ``JOINT`` port c
 :class:`JointSample` (sensor_msgs/JointState with one joint). Topic names are relative
 (``eye/joint_states``): a node resolves them in its namespace, the topology prefixes
 ``run.namespace``. An input with a ``default`` is optional: a node whose input has no
-publisher reads the default (README § Your own controller).
+publisher reads the default (docs/running.md § The controller slot).
 """
 from __future__ import annotations
 
@@ -62,7 +62,7 @@ def eye_topic() -> str:
 
 
 def muscle_topics(name: str) -> dict:
-    """The topic contract of one muscle (README § Topics)."""
+    """The topic contract of one muscle (docs/topics.md)."""
     return {"alpha": f"{name}/alpha", "gamma": f"{name}/gamma", "state": f"{name}/state",
             "ia": f"{name}/spindle_ia", "ii": f"{name}/spindle_ii"}
 

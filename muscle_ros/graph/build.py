@@ -107,7 +107,7 @@ def _off_tick(delay_ms: float, dt: float) -> bool:
 
 def rounded_delays(config: Config) -> list:
     """One line per ``delays.*`` that is no whole number of ticks at ``run.rate_hz``: the
-    delay line runs round(delay·rate) ticks (README § Neural delays), said, not silent.
+    delay line runs round(delay·rate) ticks (docs/running.md § Neural delays), said, not silent.
     None with the spinal segment on: it refuses such delays (:func:`spinal_block`)."""
     if config.spinal["enabled"]:
         return []

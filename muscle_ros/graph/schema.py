@@ -4,7 +4,7 @@
 :class:`ConfigError` naming file and key) and returns a :class:`Config` of plain typed
 values; nothing downstream re-validates. Overlays (small YAML files on top of a preset,
 ``--overlay``) are put in by :func:`overlay` and validated with it. ``muscle-ros config
---table`` prints the README's parameter table from :data:`SCHEMA`.
+--markdown`` prints docs/parameters.md from :data:`SCHEMA` (:func:`parameters_markdown`).
 """
 from __future__ import annotations
 
@@ -550,7 +550,8 @@ an overlay (`--overlay FILE`) or the command line (`--rate`, `--duration`, `--mo
 `--ros-args -p KEY:=VALUE`) layers on top, in that order. Every node declares the keys its
 kind reads as ROS parameters under these names, with this type, unit, meaning and range
 (`ros2 param describe`); those marked "set at run time" take a new value from `ros2 param
-set`, the others are read-only ([running.md](running.md) § ROS parameters).
+set`, the others are read-only ([running.md](running.md) § ros2 run, colcon and ROS
+parameters).
 
 A per-muscle key is given per entry of the `muscles` list (`muscles[].name`), in a sweep as
 `muscles.KEY` (every muscle) or `muscles[i].KEY` ([running.md](running.md) § Sweeps).

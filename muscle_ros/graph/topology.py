@@ -132,7 +132,7 @@ class Topology:
 
     def controller_topics(self) -> dict:
         """Topics read from the controller slot when it is not ours → required or not.
-        Only α is required of a controller (README § Your own controller)."""
+        Only α is required of a controller (docs/running.md § The controller slot)."""
         ours = set(self.publisher)
         return {self.topic(p.topic): p.default is None for n in self.nodes
                 for p in n.block.inputs.values() if self.topic(p.topic) not in ours}

@@ -407,7 +407,7 @@ class BlockNode(Node):
 USAGE = """usage: ros2 run muscle_ros {kind} [--ros-args -p KEY:=VALUE ... | --params-file FILE]
 
 {doc}
-Parameters (README § Parameters; a ROS params file or -p overrides the YAML of `config`):
+Parameters (docs/parameters.md; a ROS params file or -p overrides the YAML of `config`):
   config            project YAML (default: the installed config/oculomotor.yaml)
 {muscle}  conducted         wait for the bring-up's conductor (set by muscle-ros up)
 {keys}

@@ -173,7 +173,7 @@ class Conductor(Node):
                 f"{self.config.run['discovery_timeout_s']} s: {'; '.join(missing)}"
                 + (f"; QoS not the graph's: {'; '.join(hints)}" if hints else "")
                 + " (not started, started by hand without -p conducted:=true, or with another "
-                  "type or QoS: README § Your own controller)")
+                  "type or QoS: docs/controller.md)")
         if missing:
             return
         self.discovery.cancel()

@@ -95,7 +95,7 @@ def declare(node, kind: str, keys=None) -> tuple[Config, str | None]:
     ConfigError."""
     path = node.declare_parameter(
         "config", default_config(),
-        ParameterDescriptor(description="project YAML (README § Parameters)", read_only=True)).value
+        ParameterDescriptor(description="project YAML (docs/parameters.md)", read_only=True)).value
     config = load(path)
     muscle = None
     if kind in PER_MUSCLE:
@@ -305,7 +305,7 @@ def _rule(node: str, name: str, value, text: str, source: str):
             return None
         table = _table(section)
         if key not in table or table[key].type not in TYPES or name == "muscles.name":
-            raise ConfigError(f"{name} is no ROS parameter of the schema (README § Parameters)")
+            raise ConfigError(f"{name} is no ROS parameter of the schema (docs/parameters.md)")
         if section == "run" and not reaches_every_node(node):
             raise ConfigError(f"{name} is the whole graph's (the conductor reads it too): "
                               f"give it to every node ({EVERY_NODE}, or -p without a prefix)")
