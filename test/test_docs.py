@@ -36,3 +36,12 @@ def test_relative_links_resolve(page):
         elif anchor and dest.suffix == ".md" and anchor not in anchors(dest):
             broken.append(target)
     assert not broken, broken
+
+
+def test_code_and_tests_point_into_docs_not_readme_sections():
+    """The README is an entry point; the reference it once held is in docs/."""
+    stale = [f"{p.relative_to(REPO)}:{n}" for p in sorted([*(REPO / "muscle_ros").rglob("*.py"),
+                                                          *(REPO / "test").glob("*.py")])
+             for n, line in enumerate(p.read_text().splitlines(), 1)
+             if re.search(r"README(\.md)?( §|\)|'s)", line)]
+    assert not stale, stale

@@ -264,7 +264,7 @@ def _readme_python():
 
 
 def test_readme_python_runs_offline():
-    """The README's first snippet: load and simulate the paper preset."""
+    """The first Python snippet of README.md: load and simulate the paper preset."""
     scope = {}
     exec(_readme_python()[0], scope)
     config = scope['config']
@@ -272,7 +272,7 @@ def test_readme_python_runs_offline():
 
 
 def test_readme_controller_is_a_block_of_the_contract():
-    """The README's controller, without its spin(), in the CNS slot of the offline loop."""
+    """The controller of README.md, without its spin(), in the CNS slot of the offline loop."""
     import muscle_ros
     code = _readme_python()[1]
     scope = {}
