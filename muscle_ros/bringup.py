@@ -42,6 +42,7 @@ from pathlib import Path
 import yaml
 
 from .graph.build import config_notes
+from .graph.config import OVERRIDES, add_overlay_argument, command_line
 from .graph.schema import ConfigError, default_config, load
 from .graph.topology import CLOCK_TOPIC, CONTROLLER, RECORDING_TOPIC, Topology
 
@@ -257,11 +258,6 @@ def environment(config) -> dict:
     return env
 
 
-OVERRIDES = {"mode": "mode", "duration": "duration_s", "rate": "rate_hz",
-             "controller": "controller", "layout": "layout", "namespace": "namespace"}
-"""Command-line option → run key it overrides."""
-
-
 PARAMETER_FLAGS = ("-p", "--param", "--params-file")
 
 
@@ -275,13 +271,7 @@ def resolve(config_path=None, overlays=(), offline=False, ros_args=(), **options
     for the nodes it reaches, not put in: only those nodes take it. ``offline``: the
     commands that run the blocks themselves (simulate, sweep) put the built-in CNS in its
     slot."""
-    given = {k: v for k, v in options.items() if v is not None}
-    source = "the command line (" + ", ".join(
-        f"--{k} {v:g}" if isinstance(v, float) else f"--{k} {v}" for k, v in given.items()) + ")"
-    run = {OVERRIDES[k]: v for k, v in given.items()}
-    if offline:
-        run["controller"] = "cns"
-    patches = [({"run": run}, source)] if run else []
+    patches = command_line(offline, **options)          # graph/config.py's layering
     ros = None
     if any(arg in PARAMETER_FLAGS for arg in ros_args):
         from .nodes.parameters import Given
@@ -513,7 +503,7 @@ def split_ros_args(argv: list) -> tuple[list, list]:
 
 
 def add_arguments(parser: argparse.ArgumentParser):
-    parser.add_argument("config", nargs="?", help="YAML file (README § Parameters; default: "
+    parser.add_argument("config", nargs="?", help="YAML file (docs/parameters.md; default: "
                         "the installed config/oculomotor.yaml)")
     add_overlay_argument(parser)
     parser.add_argument("--mode", choices=["realtime", "stepped"])
@@ -532,12 +522,6 @@ def add_arguments(parser: argparse.ArgumentParser):
                         help="keep the run directory (kept anyway when the run fails)")
     parser.epilog = ("Anything after --ros-args goes to every node, e.g. "
                      "--ros-args --log-level debug")
-
-
-def add_overlay_argument(parser: argparse.ArgumentParser):
-    parser.add_argument("--overlay", action="append", default=[], metavar="FILE",
-                        dest="overlays", help="a YAML overlay on the config (repeatable, "
-                        "applied in order; config/overlays/)")
 
 
 def run_from_args(args, ros_args) -> int:

@@ -102,7 +102,7 @@ def declare(node, kind: str, keys=None) -> tuple[Config, str | None]:
     ConfigError."""
     path = node.declare_parameter(
         "config", default_config(),
-        ParameterDescriptor(description="project YAML (README § Parameters)", read_only=True)).value
+        ParameterDescriptor(description="project YAML (docs/parameters.md)", read_only=True)).value
     config = load(path)
     muscle = None
     if kind in PER_MUSCLE:
@@ -268,7 +268,7 @@ def _schema_field(name: str):
         return None
     table = _table(section)
     if key not in table or table[key].type not in TYPES or name == "muscles.name":
-        raise ConfigError(f"{name} is no ROS parameter of the schema (README § Parameters)")
+        raise ConfigError(f"{name} is no ROS parameter of the schema (docs/parameters.md)")
     return table[key]
 
 
