@@ -17,12 +17,13 @@ anything starts.
 """
 from __future__ import annotations
 
+import contextlib
 import os
 import re
+import sys
 from typing import NamedTuple
 
 import rclpy
-import rclpy.logging
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType, SetParametersResult
 from rclpy.context import Context
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
@@ -190,38 +191,48 @@ def _rcl_message(err) -> str:
     return f"{prefix}{words}: rcl refuses it ({why})"
 
 
+@contextlib.contextmanager
+def _quiet():
+    """No native output (rcl's error line, DDS's own) while the throwaway context reads
+    the arguments: what matters is said as a ConfigError, in one line."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 2)
+        yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+
+
 def node_overrides(ros_args, fqns) -> dict:
     """fully qualified node name → {name: rclpy Parameter}: the overrides rclpy gives a
     node of that name started with ``ros_args`` (rcl parses ``-p`` and ``--params-file``,
     rclpy picks a node's rules), read in a throwaway context. ConfigError for arguments
     rcl refuses."""
     context = Context()
-    rcl_logger = rclpy.logging.get_logger("rcl")
-    level = rcl_logger.get_effective_level()
-    rcl_logger.set_level(rclpy.logging.LoggingSeverity.FATAL)   # rcl's own line: said below
     discovery = os.environ.get(DISCOVERY)
     os.environ[DISCOVERY] = "OFF"               # rcl reads it at init: a participant alone
     try:
-        context.init(["muscle-ros", "--ros-args", *ros_args], initialize_logging=False)
+        with _quiet():
+            context.init(["muscle-ros", "--ros-args", *ros_args], initialize_logging=False)
+            out = {}
+            for fqn in fqns:
+                namespace, _, name = fqn.rpartition("/")
+                node = rclpy.create_node(name, namespace=namespace or "/", context=context,
+                                         start_parameter_services=False, enable_rosout=False)
+                out[fqn] = dict(node._parameter_overrides)
+                node.destroy_node()
+        return out
     except _RCL_ERRORS as err:
         raise ConfigError(_rcl_message(err)) from None
     finally:
-        rcl_logger.set_level(level)
+        context.try_shutdown()
         if discovery is None:
             del os.environ[DISCOVERY]
         else:
             os.environ[DISCOVERY] = discovery
-    try:
-        out = {}
-        for fqn in fqns:
-            namespace, _, name = fqn.rpartition("/")
-            node = rclpy.create_node(name, namespace=namespace or "/", context=context,
-                                     start_parameter_services=False, enable_rosout=False)
-            out[fqn] = dict(node._parameter_overrides)
-            node.destroy_node()
-        return out
-    finally:
-        context.try_shutdown()
 
 
 def _same(a: Parameter, b: Parameter) -> bool:
