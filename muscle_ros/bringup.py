@@ -235,10 +235,9 @@ def commands(topology: Topology, config_path: Path, record: Path | None,
         if config.run["mode"] == "stepped":
             topics[f"{topology.namespace}{CLOCK_TOPIC}"] = "rosgraph_msgs/msg/Clock"   # the ticks
             argv += ["--custom-data", f"muscle_ros.replay={STEPPED_REPLAY}"]
-            guarded = topology.publisher if config.run["controller"] == "cns" else [
-                t for t, node in topology.publisher.items() if node != CONTROLLER]
-            for topic in guarded:                             # what the graph reads
-                argv += ["--guarded", topic]
+            for topic in topics:                              # what the graph reads
+                if topology.ours(topic):
+                    argv += ["--guarded", topic]
         for topic, msgtype in topics.items():
             argv += ["--topic", f"{topic}:{msgtype}"]
         if record_all:                                        # and whatever else appears

@@ -89,10 +89,15 @@ def test_versions_agree(manifest):
 
 
 def test_console_scripts_expected():
-    """One executable per node kind (the target runs inside the conductor's process)."""
-    from muscle_ros.graph.build import KINDS
-    assert set(EXES) == {'muscle-ros', 'conductor', 'recorder', 'graph', 'bringup',
-                         *(set(KINDS) - {'target'})}
+    """One executable per node kind whose record has one (the target runs inside the
+    conductor's process), each the block node's entry point of that kind: setup.py cannot
+    import the records (numpy) at build time, so its list is checked against them."""
+    from muscle_ros.nodes.block_node import executables
+    kinds = [(exe, m, f) for exe, m, f in CONSOLE_SCRIPTS if m == 'muscle_ros.nodes.block_node']
+    assert sorted(kinds) == sorted((k, 'muscle_ros.nodes.block_node', k) for k in executables())
+    assert 'target' not in EXES
+    assert set(EXES) - {k for k, _, _ in kinds} == {'muscle-ros', 'conductor', 'recorder',
+                                                    'graph', 'bringup'}
 
 
 @pytest.mark.parametrize('exe,module,func', CONSOLE_SCRIPTS,

@@ -150,7 +150,7 @@ class MuscleState(NamedTuple):
 class MuscleBlock:
     """α → force: L = L0 − d R θ, F = K(α, L)(L − L0(α)) (Eq. 7), signed (the eye saturates)."""
 
-    def __init__(self, name, direction, neutral_length, radius, model, length_policy,
+    def __init__(self, *, name, direction, neutral_length, radius, model, length_policy,
                  initial_alpha, initial_angle, efferent_ticks):
         topics = muscle_topics(name)
         self.name = name
@@ -221,7 +221,7 @@ class SpindleBlock:
     extra input ``gamma_static``, 0 while nothing publishes it), with the parameters of
     the JSON ``calibration`` (None: the shipped ones)."""
 
-    def __init__(self, name, optimal_length_mm, reference_length, deadband_mm_s, gamma,
+    def __init__(self, *, name, optimal_length_mm, reference_length, deadband_mm_s, gamma,
                  efferent_ticks, afferent_ticks, model, calibration=None):
         topics = muscle_topics(name)
         self.name = f"{name}_spindle"
@@ -354,7 +354,7 @@ class GtoBlock:
     """Golgi tendon organ of one muscle (Lin & Crago 2002, models/gto.py): the muscle's
     force F [F/F_o] (effort of /<muscle>/state, pulls only) × F_o [N] → Ib rate [pps]."""
 
-    def __init__(self, name, max_force_n, afferent_ticks=0):
+    def __init__(self, *, name, max_force_n, afferent_ticks=0):
         from ..models.gto import GolgiTendonOrgan
         topics = muscle_topics(name)
         self.name = f"{name}_gto"

@@ -1,8 +1,12 @@
-"""From a validated :class:`~muscle_ros.graph.schema.Config` to the block of one node kind.
+"""The built-in node kinds: from a validated :class:`~muscle_ros.graph.schema.Config` to
+the block of one node.
 
-:data:`KINDS` is the table of node kinds: a kind's builder makes its block from the config
-(and, for a per-muscle kind, the muscle's name), exactly as the offline simulator does, and
-:data:`KIND_KEYS` names the schema keys it reads — the ROS parameters its node declares.
+Each builder carries its kind's record (:func:`~muscle_ros.graph.kinds.register_kind`,
+graph/kinds.py): a builder makes its block from the config (and, for a per-muscle kind,
+the muscle's name), exactly as the offline simulator does, passing the schema's values by
+keyword; ``keys`` names the schema keys it reads — the ROS parameters its node declares
+(``section.*``: the whole section; ``muscles.*``: the node's own muscle entry; the muscle
+list itself comes from the config file).
 """
 from __future__ import annotations
 
@@ -12,41 +16,62 @@ from .blocks import (EyeBlock, GtoBlock, MuscleBlock, SpikingBlock, SpindleBlock
 from .cns import CnsBlock
 from .dynamic_muscle import DynamicMuscleBlock
 from .experiment import ImposedStretchBlock, TonicDriveBlock
+from .kinds import kind, register_kind
 from .saccade import SaccadeGeneratorBlock
 from .schema import CNS, CNS_SACCADE, SPINAL_DELAYS, Config, ConfigError
 from .spinal import DescendingCommands, SpinalSegmentBlock
 
 
+_TIMING = ("run.mode", "run.rate_hz")
+MUSCLE_BLOCK_KEYS = ("name", "direction", "neutral_length", "model", "length_policy",
+                     "initial_alpha")
+"""The muscle entry's keys MuscleBlock takes under their schema names."""
+
+
+@register_kind("muscle", per_muscle=True, order=20,
+               keys=(*_TIMING, "delays.efferent_ms", "eye.radius", "eye.initial_angle",
+                     "muscles.*"))
 def muscle_block(config: Config, name: str):
     """MuscleBlock, or DynamicMuscleBlock when any muscle-dynamics option is set."""
     m = muscle_entry(config, name)
     if (m["activation"] or m["force_velocity"] or m["max_force"] != 1.0
             or m["optimal_length"] != 1.0):
         return dynamic_muscle_block(config, name)
-    return MuscleBlock(m["name"], m["direction"], m["neutral_length"], config.eye["radius"],
-                       m["model"], m["length_policy"], m["initial_alpha"],
-                       config.eye["initial_angle"],
-                       delay_ticks(config.delays["efferent_ms"], config.dt))
+    return MuscleBlock(**_muscle_keywords(config, m))
 
 
+def _muscle_keywords(config: Config, m: dict) -> dict:
+    return dict({k: m[k] for k in MUSCLE_BLOCK_KEYS}, radius=config.eye["radius"],
+                initial_angle=config.eye["initial_angle"],
+                efferent_ticks=delay_ticks(config.delays["efferent_ms"], config.dt))
+
+
+@register_kind("spindle", per_muscle=True, order=30,
+               keys=(*_TIMING, "delays.*", "spindle.*", "cns.gamma", "spikes.*"))
 def spindle_block(config: Config, name: str, spikes: bool = True):
     """The afferents of muscle ``name``; with ``spikes.enabled`` as spike trains."""
     s = config.spindle
     try:
-        block = SpindleBlock(muscle_entry(config, name)["name"], s["optimal_length_mm"],
-                             s["reference_length"], s["deadband_mm_s"], config.cns["gamma"],
-                             delay_ticks(config.delays["efferent_ms"], config.dt),
-                             delay_ticks(config.delays["afferent_ms"], config.dt), s["model"],
-                             s["calibration"] or None)
+        block = SpindleBlock(
+            name=muscle_entry(config, name)["name"], gamma=config.cns["gamma"],
+            efferent_ticks=delay_ticks(config.delays["efferent_ms"], config.dt),
+            afferent_ticks=delay_ticks(config.delays["afferent_ms"], config.dt),
+            calibration=s["calibration"] or None,
+            **{k: s[k] for k in ("optimal_length_mm", "reference_length", "deadband_mm_s",
+                                 "model")})
     except ValueError as err:                    # an unreadable spindle.calibration
         raise ConfigError(f"{config.source}: spindle.calibration: {err}") from None
     return _spiking(config, block, {"ia": "cv_ia", "ii": "cv_ii"}) if spikes else block
 
 
+@register_kind("gto", per_muscle=True, order=50, enabled=lambda c: c.gto["enabled"],
+               keys=(*_TIMING, "delays.afferent_ms", "gto.*", "spikes.*"),
+               columns={"ib": "{m}/gto_ib"})
 def gto_block(config: Config, name: str):
     """The Golgi tendon organ of muscle ``name`` (``gto.enabled`` adds one per muscle)."""
-    block = GtoBlock(muscle_entry(config, name)["name"], config.gto["max_force_n"],
-                     delay_ticks(config.delays["afferent_ms"], config.dt))
+    block = GtoBlock(name=muscle_entry(config, name)["name"],
+                     max_force_n=config.gto["max_force_n"],
+                     afferent_ticks=delay_ticks(config.delays["afferent_ms"], config.dt))
     return _spiking(config, block, {"ib": "cv_ib"})
 
 
@@ -58,6 +83,7 @@ def _spiking(config: Config, block, cv_keys: dict):
                         sp["spike_topics"])
 
 
+@register_kind("eye", order=90, keys=(*_TIMING, "eye.*", "stretch.*"))
 def eye_block(config: Config) -> EyeBlock:
     """Eq. 11's plant, or the servo-held joint of ``stretch.enabled``."""
     e = config.eye
@@ -72,6 +98,9 @@ def eye_block(config: Config) -> EyeBlock:
     return EyeBlock(**args)
 
 
+@register_kind("cns", order=10, enabled=lambda c: c.run["controller"] == "cns",
+               keys=(*_TIMING, *(f"cns.{k}" for k in {**CNS, **CNS_SACCADE} if k != "targets"),
+                     "spindle.*", "eye.*", "delays.*"))   # fused: a plant copy; θ* the target's
 def cns_block(config: Config):
     """The block of the CNS slot (``cns.controller``), :func:`in_controller_slot`."""
     return in_controller_slot(config, _controller_block(config))
@@ -85,6 +114,9 @@ def in_controller_slot(config: Config, block):
     return block
 
 
+@register_kind("spinal", per_muscle=True, order=40, enabled=lambda c: c.spinal["enabled"],
+               keys=(*_TIMING, "spinal.*", "muscles.initial_alpha"),
+               columns={"alpha_descending": "{m}/alpha_descending"})
 def spinal_block(config: Config, name: str) -> SpinalSegmentBlock:
     """The spinal segment of muscle ``name`` (graph/spinal.py). With ``spinal.enabled``
     every delay of its loop must be a whole number of ticks (a ConfigError names the first
@@ -203,12 +235,9 @@ def dynamic_muscle_block(config: Config, name: str) -> DynamicMuscleBlock:
     m = muscle_entry(config, name)
     activation = ((m["activation_time_constant_s"], m["deactivation_time_constant_s"])
                   if m["activation"] else None)
-    return DynamicMuscleBlock(m["name"], m["direction"], m["neutral_length"],
-                              config.eye["radius"], m["model"], m["length_policy"],
-                              m["initial_alpha"], config.eye["initial_angle"],
-                              delay_ticks(config.delays["efferent_ms"], config.dt),
-                              m["max_force"], m["optimal_length"], activation,
-                              m["force_velocity"])
+    return DynamicMuscleBlock(**_muscle_keywords(config, m), max_force=m["max_force"],
+                              optimal_length=m["optimal_length"], activation=activation,
+                              force_velocity=m["force_velocity"])
 
 
 def saccade_block(config: Config) -> SaccadeGeneratorBlock:
@@ -220,40 +249,14 @@ def saccade_block(config: Config) -> SaccadeGeneratorBlock:
         **{k: c[k] for k in CNS_SACCADE if k != "controller"})
 
 
+@register_kind("target", order=0, executable=False, keys=(*_TIMING, "cns.targets"))
 def target_block(config: Config) -> TargetBlock:
-    return TargetBlock(config.cns["targets"])
+    return TargetBlock(targets=config.cns["targets"])
 
 
-KINDS = {"target": target_block, "cns": cns_block, "muscle": muscle_block,
-         "spindle": spindle_block, "gto": gto_block, "spinal": spinal_block, "eye": eye_block}
-"""Node kind → block builder; per-muscle kinds take ``(config, muscle_name)``."""
-PER_MUSCLE = ("muscle", "spindle", "gto", "spinal")
-
-_TIMING = ("run.mode", "run.rate_hz")
-KIND_KEYS = {
-    "target": (*_TIMING, "cns.targets"),
-    "cns": (*_TIMING, *(f"cns.{k}" for k in {**CNS, **CNS_SACCADE} if k != "targets"),
-            "spindle.*", "eye.*", "delays.*"),      # fused: a plant copy; θ* is the target's
-    "muscle": (*_TIMING, "delays.efferent_ms", "eye.radius", "eye.initial_angle", "muscles.*"),
-    "spindle": (*_TIMING, "delays.*", "spindle.*", "cns.gamma", "spikes.*"),
-    "gto": (*_TIMING, "delays.afferent_ms", "gto.*", "spikes.*"),
-    "spinal": (*_TIMING, "spinal.*", "muscles.initial_alpha"),
-    "eye": (*_TIMING, "eye.*", "stretch.*"),
-}
-"""Schema keys each kind reads (``section.*``: the whole section; ``muscles.*``: the node's
-own muscle entry). The muscle list itself comes from the config file."""
-
-
-def muscle_kinds(config: Config) -> tuple:
-    """The per-muscle kinds this config has a node of (a tendon organ if ``gto.enabled``,
-    a spinal segment if ``spinal.enabled``)."""
-    return (("muscle", "spindle") + (("gto",) if config.gto["enabled"] else ())
-            + (("spinal",) if config.spinal["enabled"] else ()))
-
-
-def build(kind: str, config: Config, muscle: str | None = None):
-    """The block of one node of ``kind``."""
-    return KINDS[kind](config, muscle) if kind in PER_MUSCLE else KINDS[kind](config)
+def build(kind_name: str, config: Config, muscle: str | None = None):
+    """The block of one node of kind ``kind_name`` (its record's builder)."""
+    return kind(kind_name).make(config, muscle)
 
 
 def muscle_entry(config: Config, name: str) -> dict:

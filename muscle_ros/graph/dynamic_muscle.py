@@ -41,15 +41,13 @@ class DynamicMuscleState(NamedTuple):
 
 class DynamicMuscleBlock(MuscleBlock):
     """α → (activation) → F_o·F_ISO·F_V (module doc); ``activation`` is
-    (τ_act, τ_deact) [s] or None, ``force_velocity`` a bool. Ports, geometry and length
-    clipping are MuscleBlock's, with the moment arm in L_o per rad (R / L_o)."""
+    (τ_act, τ_deact) [s] or None, ``force_velocity`` a bool, ``muscle`` MuscleBlock's
+    keywords. Ports, geometry and length clipping are MuscleBlock's, with the moment arm in
+    L_o per rad (R / L_o)."""
 
-    def __init__(self, name, direction, neutral_length, radius, model, length_policy,
-                 initial_alpha, initial_angle, efferent_ticks, max_force, optimal_length,
-                 activation, force_velocity):
-        super().__init__(name, direction, neutral_length, radius, model, length_policy,
-                         initial_alpha, initial_angle, efferent_ticks)
-        self.arm = direction * radius / optimal_length
+    def __init__(self, *, max_force, optimal_length, activation, force_velocity, **muscle):
+        super().__init__(**muscle)
+        self.arm = muscle["direction"] * muscle["radius"] / optimal_length
         self.max_force = max_force
         self.time_constants = activation
         self.force_velocity = force_velocity

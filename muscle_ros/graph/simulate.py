@@ -11,6 +11,7 @@ import csv
 from pathlib import Path
 
 from .blocks import TARGET_TOPIC, eye_topic, muscle_topics
+from .kinds import kinds
 
 
 def run(blocks, steps: int, dt: float, topics=None) -> dict:
@@ -47,14 +48,14 @@ def run(blocks, steps: int, dt: float, topics=None) -> dict:
     return trace
 
 
-OPTIONAL_COLUMNS = {"alpha_descending": "{m}/alpha_descending", "ib": "{m}/gto_ib"}
-"""Per-muscle columns written when the trace has the topic (spinal segment, tendon organ)."""
-
-
 def _optional(trace: dict, muscles) -> list:
-    """(column, topic) of every optional column the trace has, after the fixed ones."""
-    return [(f"{m}_{c}", topic.format(m=m)) for m in muscles
-            for c, topic in OPTIONAL_COLUMNS.items() if topic.format(m=m) in trace]
+    """(column, topic) of every optional column the trace has, after the fixed ones: the
+    ``columns`` of the kind records (graph/kinds.py), per muscle then the others."""
+    records = kinds()
+    per_muscle = [(f"{m}_{c}", topic.format(m=m)) for m in muscles for k in records
+                  if k.per_muscle for c, topic in k.columns.items()]
+    single = [(c, topic) for k in records if not k.per_muscle for c, topic in k.columns.items()]
+    return [(c, topic) for c, topic in per_muscle + single if topic in trace]
 
 
 def run_config(config) -> dict:
@@ -65,7 +66,7 @@ def run_config(config) -> dict:
 
 def columns(muscles, trace=None) -> list:
     """CSV columns: t, θ, ω, τ, θ*, then per muscle α, γ, L, L̇, F, Ia, II, then the
-    :data:`OPTIONAL_COLUMNS` the trace has (α_descending, Ib)."""
+    optional columns of the kind records the trace has (α_descending, Ib, …)."""
     cols = ["t", "theta", "omega", "torque", "target"]
     for m in muscles:
         cols += [f"{m}_{c}" for c in ("alpha", "gamma", "L", "L_dot", "F", "ia", "ii")]

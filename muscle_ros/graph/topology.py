@@ -12,7 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from .blocks import JOINT
-from .build import build, muscle_kinds
+from .kinds import kinds
 from .schema import Config, ConfigError
 
 MESSAGE_TYPES = {JOINT: "sensor_msgs/msg/JointState"}
@@ -44,19 +44,37 @@ def message_type(kind: str) -> str:
     return MESSAGE_TYPES.get(kind, SCALAR_TYPE)
 
 
+def node_kinds(config: Config) -> list:
+    """(kind record, muscle) of every node ``config`` has, in the order of the records
+    (graph/kinds.py): a run of per-muscle kinds goes muscle by muscle."""
+    present = [k for k in kinds() if k.enabled(config)]
+    out, i = [], 0
+    while i < len(present):
+        if not present[i].per_muscle:
+            out.append((present[i], None))
+            i += 1
+            continue
+        j = i
+        while j < len(present) and present[j].per_muscle:
+            j += 1
+        out += [(k, m["name"]) for m in config.muscles for k in present[i:j]]
+        i = j
+    return out
+
+
 class Topology:
     """Nodes and topics of the graph ``config`` describes (module doc)."""
 
     def __init__(self, config: Config):
         self.config = config
         self.namespace = config.run["namespace"].rstrip("/")
-        specs = [("target", None)]
-        if config.run["controller"] == "cns":
-            specs.append(("cns", None))
-        specs += [(kind, m["name"]) for m in config.muscles for kind in muscle_kinds(config)]
-        specs.append(("eye", None))
         layout = config.run["layout"]
-        built = [(kind, muscle, build(kind, config, muscle)) for kind, muscle in specs]
+        built = []
+        for kind, muscle in node_kinds(config):
+            if kind.tick_ratio != 1:
+                raise ConfigError(f"node kind {kind.name!r}: tick_ratio {kind.tick_ratio}: "
+                                  f"every block steps once per tick (1) today")
+            built.append((kind.name, muscle, kind.make(config, muscle)))
         names = [block.name for _, _, block in built]
         self._check_names(config, names)
         group_of = self._groups(config, names)
@@ -130,12 +148,23 @@ class Topology:
                 out[self.topic(p.topic)] = message_type(p.kind)
         return out
 
+    def ours(self, topic: str) -> bool:
+        """Whether a node of the graph publishes ``topic`` (absolute): the one rule of what
+        is ours. The controller slot is a node of the graph only with ``run.controller:
+        cns``; a controller of the user's, or ``ros2 topic pub``, is never ours."""
+        return topic in self.publisher
+
+    def guarded(self, topic: str) -> bool:
+        """Whether the graph's readers of ``topic`` take its own nodes' messages only (the
+        guarded QoS of a conducted stepped run, ``block_node.graph_qos``): a topic that is
+        :meth:`ours` and, with our own controller, every topic (no one else may feed it)."""
+        return self.ours(topic) or self.config.run["controller"] == CONTROLLER
+
     def controller_topics(self) -> dict:
         """Topics read from the controller slot when it is not ours → required or not.
         Only α is required of a controller (README § Your own controller)."""
-        ours = set(self.publisher)
         return {self.topic(p.topic): p.default is None for n in self.nodes
-                for p in n.block.inputs.values() if self.topic(p.topic) not in ours}
+                for p in n.block.inputs.values() if not self.ours(self.topic(p.topic))}
 
     def progress_topics(self) -> dict:
         """The first output topic of every node → node: a node publishes all its outputs of a

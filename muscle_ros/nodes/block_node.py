@@ -1,7 +1,7 @@
 """BlockNode: the one rclpy adapter that runs a block of :mod:`muscle_ros.graph`.
 
-``ros2 run muscle_ros muscle|spindle|gto|spinal|eye|cns`` are this node with a kind from
-:data:`~muscle_ros.graph.build.KINDS`; its ROS parameters are the schema keys the kind
+``ros2 run muscle_ros muscle|spindle|gto|spinal|eye|cns`` are this node with a kind whose
+record (graph/kinds.py) has an executable; its ROS parameters are the schema keys the kind
 reads (:mod:`.parameters`). Topics are relative to the node's namespace.
 
 * **stepped** — ``use_sim_time`` is on and /clock carries the sim time released so far;
@@ -49,6 +49,8 @@ from std_msgs.msg import Float64, String
 
 from ..graph.blocks import JOINT, JointSample
 from ..graph.build import build, in_controller_slot
+from ..graph.kinds import kind as kind_record
+from ..graph.kinds import kinds
 from ..graph.topology import CLOCK_TOPIC, READY_TOPIC, START_TOPIC, Topology
 from . import parameters
 from .common import spin
@@ -142,7 +144,7 @@ def _flag(node, name: str, doc: str) -> bool:
 class BlockNode(Node):
     """Ports of a block as topics; steps as described in the module doc.
 
-    ``kind`` is a key of :data:`~muscle_ros.graph.build.KINDS`; a controller of your own
+    ``kind`` is the name of a node kind (graph/kinds.py); a controller of your own
     passes ``builder(config) -> block`` and the schema ``keys`` it reads (its parameters);
     with ``spinal.enabled`` its α go to the segments (``alpha_descending``).
     """
@@ -167,8 +169,6 @@ class BlockNode(Node):
         self.tick = 0
         self.malformed = 0
         topology = Topology(self.config) if self.conducted else None
-        ours = set(topology.publisher) if topology else set()
-        guard = self.conducted and self.config.run["controller"] == "cns"
         self._pubs = {key: (port, self.create_publisher(
             message_type(port.kind), port.topic, graph_qos(self.mode, self.conducted),
             **QUIET_PUBLISHER)) for key, port in self.block.outputs.items()}
@@ -181,7 +181,7 @@ class BlockNode(Node):
         self._unheard = []      # conducted: required inputs not matched to a publisher yet
         for key, port in self.block.inputs.items():
             absolute = self.resolve_topic_name(port.topic)
-            qos = graph_qos(self.mode, guard or absolute in ours)
+            qos = graph_qos(self.mode, self.conducted and topology.guarded(absolute))
             sub = self.create_subscription(
                 message_type(port.kind), port.topic,
                 lambda msg, key=key, kind=port.kind: self._on_input(key, kind, msg),
@@ -417,9 +417,8 @@ Topics (relative to the node's namespace): {topics}
 
 def usage(kind: str) -> str:
     from ..graph.schema import load, default_config
-    from ..graph.build import PER_MUSCLE
     config = load(default_config())
-    muscle = config.muscles[0]["name"] if kind in PER_MUSCLE else None
+    muscle = config.muscles[0]["name"] if kind_record(kind).per_muscle else None
     block = build(kind, config, muscle)
     rows = [f"  {name:<17} {f.type.__name__}{' [' + f.unit + ']' if f.unit else ''}: {f.doc}"
             f"{'' if not f.dynamic else ' (dynamic)'}"
@@ -441,15 +440,21 @@ def main(kind: str, argv=None) -> int:
     return spin(lambda: [BlockNode(kind)], argv)
 
 
-def _entry(kind):
-    def run(argv=None):
-        raise SystemExit(main(kind, argv))
-    run.__name__ = kind
-    return run
+def executables() -> list:
+    """The kinds ``ros2 run muscle_ros <kind>`` runs: the records with an executable
+    (setup.py lists them; test_packaging checks the list against these)."""
+    return [k.name for k in kinds() if k.executable]
 
 
-muscle, spindle, gto, spinal, eye, cns = (_entry(k) for k in ("muscle", "spindle", "gto", "spinal",
-                                                               "eye", "cns"))
+def __getattr__(name: str):
+    """``muscle_ros.nodes.block_node:<kind>``, the entry point of every kind in
+    :func:`executables` (made from the records, PEP 562)."""
+    if not name.startswith("_") and name in executables():
+        def run(argv=None):
+            raise SystemExit(main(name, argv))
+        run.__name__ = name
+        return run
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 if __name__ == "__main__":
     raise SystemExit(main(sys.argv[1], sys.argv[1:]))

@@ -89,10 +89,9 @@ class Conductor(Node):
         types = topology.types()
         for topic in self.counts:
             cls = message_class(types[topic])
-            ours = topic in topology.publisher and (
-                topology.publisher[topic] != CONTROLLER or config.run["controller"] == "cns")
             self.create_subscription(cls, topic, lambda _msg, topic=topic: self._on_output(topic),
-                                     graph_qos(self.mode, ours), raw=True, **QUIET_SUBSCRIPTION)
+                                     graph_qos(self.mode, topology.ours(topic)), raw=True,
+                                     **QUIET_SUBSCRIPTION)
         self.discovery = self.create_timer(MATCH_POLL_S, self._wait_for_graph, clock=steady())
         self.discovery_deadline = time.monotonic() + config.run["discovery_timeout_s"]
         self.started_at = None
@@ -120,8 +119,7 @@ class Conductor(Node):
         """The recorded topics that have a publisher to match: every topic our nodes
         publish (and, stepped, the clock); one of a controller not ours once a publisher
         of its type is seen."""
-        ours = [t for t, node in self.topology.publisher.items()
-                if node != CONTROLLER or self.config.run["controller"] == "cns"]
+        ours = list(self.topology.publisher)                # Topology.ours, in node order
         if self.mode == "stepped":
             ours.append(f"{self.topology.namespace}{CLOCK_TOPIC}")   # as the bring-up names it
         types = self.topology.types()
@@ -159,7 +157,7 @@ class Conductor(Node):
         for topic in self.topology.types():
             for info in self.get_publishers_info_by_topic(topic):
                 if info.qos_profile.liveliness != graph_qos(self.mode).liveliness and (
-                        topic in self.topology.publisher and self.mode == "stepped"):
+                        self.topology.ours(topic) and self.mode == "stepped"):
                     out.append(f"{topic} from {info.node_namespace.rstrip('/')}/{info.node_name} "
                                f"offers liveliness {info.qos_profile.liveliness.name}")
         return out

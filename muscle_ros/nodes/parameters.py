@@ -1,7 +1,7 @@
 """The schema keys a node kind reads, as declared ROS parameters.
 
 A node declares ``config`` (the project YAML, the one file users edit) and every schema
-key its kind reads (:data:`~muscle_ros.graph.build.KIND_KEYS`) under its schema name
+key its kind reads (its record's ``keys``, graph/kinds.py) under its schema name
 (``cns.kp``, ``eye.damping``; a muscle node's own entry as ``muscles.direction``), with a
 descriptor: type, unit and meaning, the schema's range, read-only unless the schema marks
 the key dynamic. Values come from the YAML unless a ROS params file or ``-p`` overrides
@@ -22,7 +22,8 @@ from typing import NamedTuple
 import yaml
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType, SetParametersResult
 
-from ..graph.build import KIND_KEYS, PER_MUSCLE, muscle_entry
+from ..graph.build import muscle_entry
+from ..graph.kinds import kind as kind_record
 from ..graph.schema import (MUSCLE, SCHEMA, Config, ConfigError, default_config, load, overlay,
                             validate)
 from ..graph.topology import Topology
@@ -42,7 +43,7 @@ def _table(section: str) -> dict:
 def fields(kind: str, keys=None) -> dict:
     """``section.key`` → schema Field, for every key ``kind`` reads (or of ``keys``)."""
     out = {}
-    for pattern in KIND_KEYS[kind] if keys is None else keys:
+    for pattern in kind_record(kind).keys if keys is None else keys:
         section, _, key = pattern.partition(".")
         table = _table(section)
         keys = [k for k in table if k != "name"] if key == "*" else [key]
@@ -98,7 +99,7 @@ def declare(node, kind: str, keys=None) -> tuple[Config, str | None]:
         ParameterDescriptor(description="project YAML (README § Parameters)", read_only=True)).value
     config = load(path)
     muscle = None
-    if kind in PER_MUSCLE:
+    if kind_record(kind).per_muscle:
         muscle = node.declare_parameter(
             "muscle", "", ParameterDescriptor(description="which muscle of the config",
                                               read_only=True)).value
