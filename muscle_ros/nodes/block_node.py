@@ -49,9 +49,9 @@ from std_msgs.msg import Float64, String
 
 from ..graph.blocks import JOINT, JointSample
 from ..graph.build import build, in_controller_slot
+from ..graph.kinds import check_block, kinds
 from ..graph.kinds import kind as kind_record
-from ..graph.kinds import kinds
-from ..graph.topology import CLOCK_TOPIC, READY_TOPIC, START_TOPIC, Topology
+from ..graph.topology import CLOCK_TOPIC, CONTROLLER, READY_TOPIC, START_TOPIC, Topology
 from . import parameters
 from .common import spin
 
@@ -82,6 +82,12 @@ def graph_qos(mode: str, conducted: bool = True) -> QoSProfile:
     if mode != "stepped":
         return REALTIME_QOS
     return GUARDED_QOS if conducted else STEPPED_QOS
+
+
+def _checked(block):
+    """A controller's block, checked against the block contract (graph/kinds.py)."""
+    check_block(CONTROLLER, block)
+    return block
 
 
 def message_type(kind: str):
@@ -146,20 +152,22 @@ class BlockNode(Node):
 
     ``kind`` is the name of a node kind (graph/kinds.py); a controller of your own
     passes ``builder(config) -> block`` and the schema ``keys`` it reads (its parameters);
-    with ``spinal.enabled`` its α go to the segments (``alpha_descending``).
+    with ``spinal.enabled`` its α go to the segments (``alpha_descending``). ``topology``:
+    the graph's shape another node of this process built already (it is used, its block
+    of this node too, if this node's config equals it).
     """
 
     def __init__(self, kind: str, name: str | None = None, muscle: str | None = None,
-                 builder=None, keys=None):
+                 builder=None, keys=None, topology=None):
         overrides = [Parameter("muscle", value=muscle)] if muscle else []
         super().__init__(name or kind, parameter_overrides=overrides)
         self.kind = kind
-        self._build = ((lambda config: in_controller_slot(config, builder(config))) if builder
-                       else (lambda config: build(kind, config, self.muscle)))
+        self._build = ((lambda config: _checked(in_controller_slot(config, builder(config))))
+                       if builder else (lambda config: build(kind, config, self.muscle)))
         self.config, self.muscle = parameters.declare(self, kind, keys)
         self.conducted = _flag(self, "conducted", "wait for the bring-up's conductor")
         expect_recorder = _flag(self, "expect_recorder", "conducted: wait for the recorder too")
-        self.block = self._build(self.config)
+        self.block = self._find_block(topology, builder is None)
         self.mode, self.dt = self.config.run["mode"], self.config.dt
         if self.mode == "stepped" and not self.get_parameter("use_sim_time").value:
             self.set_parameters([Parameter("use_sim_time", value=True)])
@@ -168,7 +176,7 @@ class BlockNode(Node):
         self.state = self.block.initial_state()
         self.tick = 0
         self.malformed = 0
-        topology = Topology(self.config) if self.conducted else None
+        topology = self.topology
         self._pubs = {key: (port, self.create_publisher(
             message_type(port.kind), port.topic, graph_qos(self.mode, self.conducted),
             **QUIET_PUBLISHER)) for key, port in self.block.outputs.items()}
@@ -207,6 +215,20 @@ class BlockNode(Node):
             if self.mode == "realtime":
                 self._start(connected=None)
         self._wait_timer = self.create_timer(WAIT_LOG_S, self._log_waiting, clock=steady())
+
+    def _find_block(self, topology, ours: bool):
+        """This node's block. Alone: built from the config. Conducted: the peers' ports are
+        needed too (readers of each output, publishers of each input), so the topology is
+        built once per process (or ``topology`` taken) and this node's block is its own."""
+        self.topology = None
+        if not self.conducted:
+            return self._build(self.config)
+        if topology is None or topology.config != self.config:    # a rule for this node
+            topology = Topology(self.config)
+        self.topology = topology
+        spec = next((n for n in topology.nodes if n.kind == self.kind
+                     and n.muscle == self.muscle), None) if ours else None
+        return spec.block if spec is not None else self._build(self.config)
 
     # --- start --------------------------------------------------------------------------
     def _ready_when_matched(self):
@@ -318,7 +340,8 @@ class BlockNode(Node):
         """What the graph's own publisher of input ``key`` sends at tick 0 (its block's
         initial output), or None if no block of the topology publishes it."""
         topic = self.block.inputs[key].topic
-        for node in Topology(self.config).nodes:
+        same = self.topology is not None and self.topology.config == self.config
+        for node in (self.topology if same else Topology(self.config)).nodes:
             for out, port in node.block.outputs.items():
                 if port.topic == topic:
                     return node.block.initial_outputs(node.block.initial_state())[out]

@@ -96,7 +96,7 @@ class Conductor(Node):
         self.discovery_deadline = time.monotonic() + config.run["discovery_timeout_s"]
         self.started_at = None
         self.rest_ready_at = None                       # all but a controller not ours
-        self.target = BlockNode("target")
+        self.target = BlockNode("target", topology=topology)
 
     # --- discovery and start ------------------------------------------------------------
     def _on_ready(self, msg):

@@ -34,8 +34,9 @@ def group_nodes(group: str) -> list:
     if group not in config.run["groups"]:
         raise ConfigError(f"{config.source}: --group {group}: no such group in run.groups "
                           f"(have: {', '.join(config.run['groups']) or 'none'})")
-    specs = Topology(config).processes[group]
-    return [BlockNode(spec.kind, spec.name, spec.muscle) for spec in specs]
+    topology = Topology(config)                   # one for every node of the process
+    return [BlockNode(spec.kind, spec.name, spec.muscle, topology=topology)
+            for spec in topology.processes[group]]
 
 
 def main(argv=None):
@@ -49,7 +50,7 @@ def main(argv=None):
         if group is not None:
             return group_nodes(group)
         conductor = Conductor()
-        nodes = [BlockNode(spec.kind, spec.name, spec.muscle)
+        nodes = [BlockNode(spec.kind, spec.name, spec.muscle, topology=conductor.topology)
                  for spec in conductor.topology.nodes if spec.kind != "target"]
         return [conductor, conductor.target, *nodes]
     raise SystemExit(spin(make, argv))
