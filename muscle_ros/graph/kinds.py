@@ -12,7 +12,9 @@ a builder per type (``@Builder.register``). The built-in kinds are in
 :mod:`muscle_ros.graph.build`; a package outside this one adds a kind by naming the module
 that registers it in an entry point of group :data:`PLUGIN_GROUP`.
 
-No numpy and no rclpy here: setup tools and tests read the records cheaply.
+No rclpy here (graph/ stays ROS-free) and no numpy: the built-in records come with
+graph/build.py, which imports the blocks, so setup.py lists the executables itself and
+test/test_packaging.py checks that list against the records.
 """
 from __future__ import annotations
 
