@@ -6,10 +6,9 @@
 # Validity: |θ*| ≤ 45° (0.785 rad) (cns.angle_limit_rad); docs/physiology.md § Validity.
 run:
   mode: stepped
-  rate_hz: 10000.0      # 0.1 ms ticks. The muscles' F_V is a viscosity fed back through the
-                        # graph's one-tick edges: measured, 1 kHz is unstable, 2 kHz rings
-                        # (+70 % peak velocity), 5 kHz is within 1.4 % of 40 kHz
-                        # (docs/physiology.md § Step rate)
+  rate_hz: 1000.0       # 1 ms ticks: the muscles' stiffness and F_V viscosity reach the eye
+                        # implicitly (eye.coupling: impedance); saccades within 3 % of peak
+                        # velocity and 0.1° of final position of 40 kHz (docs/numerics.md)
   duration_s: 2.0
 delays:
   efferent_ms: 0.0
@@ -21,6 +20,8 @@ eye:
   stiffness: 3.034e-3   # k, orbital elasticity 0.45 gf/deg at r = 12 mm
   initial_angle: 0.0
   pull_only: true
+  coupling: impedance   # muscles publish ∂F/∂L, ∂F/∂L̇; the eye steps the linearized coupled
+                        # mechanics exactly (explicit: unstable below ≈ 1.8 kHz here)
 muscles:
   - name: medial_rectus
     direction: 1

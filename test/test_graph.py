@@ -163,8 +163,10 @@ def test_a_bad_ros_parameter_is_one_line_before_anything_starts(tmp_path, ros_en
 
 
 def test_human_preset_in_the_graph_equals_offline(tmp_path, ros_env):
-    """config/oculomotor_human.yaml (10 kHz, saccade generator, muscle dynamics), stepped,
-    one process: the 10° saccade at 0.3 s, bit for bit the offline run."""
+    """config/oculomotor_human.yaml (1 kHz, eye.coupling impedance: the muscles' states
+    carry their impedance as a second joint; saccade generator, muscle dynamics), stepped,
+    one process: the 10° saccade at 0.3 s, θ and the muscles' forces bit for bit the
+    offline run."""
     config = tmp_path / "human.yaml"
     data = yaml.safe_load((REPO / "config/oculomotor_human.yaml").read_text())
     data["run"].update(duration_s=0.45, layout="single")
@@ -172,9 +174,12 @@ def test_human_preset_in_the_graph_equals_offline(tmp_path, ros_env):
     bag = tmp_path / "bag"
     result = cli(["up", config, "--record", bag], ros_env, timeout=300)
     assert result.returncode == 0, result.stdout
-    theta = bag_series(bag)["theta"]
+    recorded = bag_series(bag)
+    theta = recorded["theta"]
     sim = offline(config, ros_env, tmp_path)
     assert np.array_equal(theta, sim["theta"])
+    for m in MUSCLES:
+        assert np.array_equal(recorded[f"{m}_F"], sim[f"{m}_F"])
     assert np.degrees(theta[-1]) == pytest.approx(10.0, abs=0.5)
 
 

@@ -1,5 +1,6 @@
 """Issue 9 muscle dynamics: activation, Brown's F_V, the dynamic muscle block, the elastic eye."""
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -164,3 +165,84 @@ def test_zero_stiffness_keeps_the_paper_step():
     assert a.step(EyeState(0.01, 0.3), 0.7, 0.02) == b.step(EyeState(0.01, 0.3), 0.7, 0.02)
     with pytest.raises(ValueError, match="stiffness"):
         EyePlant(EyeParams(1.0, 20.0, 1.0, (0.5, 0.5), -1.0))
+
+
+# -- issue 17: the impedance coupling ---------------------------------------------------------
+@pytest.mark.parametrize("L, v", [(1.0, -1.0), (0.8, -2.5), (1.0, 0.5), (1.2, 2.0), (1.0, 0.0)])
+def test_force_velocity_derivatives_are_the_curve_s(L, v):
+    from muscle_ros.models.force_velocity import force_velocity_curvature, force_velocity_slopes
+    h, side = 1e-5, (-1.0 if v <= 0.0 else 1.0)         # one-sided at the kink (L̇ = 0)
+    f = lambda L, v: force_velocity(L, v)  # noqa: E731
+    dv = (f(L, v + side * h) - f(L, v)) / (side * h) if v == 0.0 else \
+        (f(L, v + h) - f(L, v - h)) / (2 * h)
+    dL = (f(L + h, v) - f(L - h, v)) / (2 * h)
+    assert force_velocity_slopes(L, v) == pytest.approx((dL, dv), rel=1e-5, abs=1e-9)
+    if v != 0.0:
+        c = (f(L, v + 1e-3) - 2 * f(L, v) + f(L, v - 1e-3)) / 1e-6
+        assert force_velocity_curvature(L, v) == pytest.approx(c, rel=1e-4)
+    assert force_velocity_slopes(1.0, -6.0) == (0.0, 0.0)     # beyond V_max: clipped, flat
+    assert force_velocity_curvature(1.0, -6.0) == 0.0
+
+
+def test_impedance_sample_is_the_block_force_s_derivatives():
+    """K, B, C of the published ImpedanceSample against differences of the block's own force
+    (the control model, F_o = 2 N, L_o = 40 mm), and (L, L̇, F) unchanged from explicit."""
+    from muscle_ros.graph.blocks import ImpedanceSample
+    args = ("medial_rectus", 1, 1.0, 0.012, "control", "clip", 40.0, 0.0, 0, 2.0, 0.04,
+            (0.005, 0.01), True)
+    plain, imp = DynamicMuscleBlock(*args), DynamicMuscleBlock(*args, impedance=True)
+    inputs = {"alpha": 40.0, "eye": JointSample(0.05, -3.0, 0.0)}
+    _, out_plain = plain.step(plain.initial_state(), inputs, 1e-3)
+    state, out = imp.step(imp.initial_state(), inputs, 1e-3)
+    s = out["state"]
+    assert isinstance(s, ImpedanceSample) and tuple(s[:3]) == tuple(out_plain["state"])
+    rate = 120.0 * state.activation
+    F = lambda L, v: imp.force(rate, L, v)  # noqa: E731
+    L, v, h = s.position, s.velocity, 1e-4
+    assert s.effort == F(L, v)
+    assert s.stiffness == pytest.approx((F(L + h, v) - F(L - h, v)) / (2 * h), rel=1e-6)
+    assert s.viscosity == pytest.approx((F(L, v + h) - F(L, v - h)) / (2 * h), rel=1e-6)
+    assert s.curvature == pytest.approx((F(L, v + 1e-3) - 2 * F(L, v) + F(L, v - 1e-3)) / 1e-6,
+                                        rel=1e-4)
+
+
+@pytest.mark.parametrize("J, beta, k, tau, dt", [
+    (4.32e-7, 1.3e-3, 8e-3, 1e-3, 1e-3),      # the human preset with its muscles' impedance
+    (1.0, 20.0, 0.0, 0.3, 1e-3),              # Table 7: no stiffness
+    (1.0, 0.0, 0.0, 0.3, 1e-3),               # neither damping nor stiffness
+    (1.0, 2.0, -5.0, 0.3, 0.1),               # a negative stiffness (an unstable plant)
+    (4.32e-7, 1e-3, 3e-3, 2e-3, 2.5e-5)])
+def test_linear_step_is_the_matrix_exponential(J, beta, k, tau, dt):
+    from scipy.linalg import expm
+    from muscle_ros.models.eye import linear_step
+    theta, omega = 0.1, -4.0
+    m = expm(np.array([[0.0, 1.0, 0.0], [-k / J, -beta / J, tau / J], [0.0, 0.0, 0.0]]) * dt)
+    want = (m[0, 0] * theta + m[0, 1] * omega + m[0, 2], m[1, 0] * theta + m[1, 1] * omega + m[1, 2])
+    assert tuple(linear_step(J, beta, k, theta, omega, tau, dt)) == pytest.approx(want, rel=1e-12)
+
+
+def test_explicit_coupling_below_its_stability_limit_is_refused():
+    """The human preset with eye.coupling explicit: its muscles' impedance at rest puts the
+    limit between the measured 1 kHz (unstable) and 2 kHz (rings); the impedance coupling
+    and the paper preset have none."""
+    from muscle_ros.graph.schema import ConfigError, load
+    from muscle_ros.models.eye import explicit_rate_limit, explicit_spectral_radius
+    human = load(Path(__file__).resolve().parents[1] / "config/oculomotor_human.yaml")
+    data = human.as_dict()
+    data["eye"]["coupling"] = "explicit"
+    explicit = validate(data, "h.yaml")
+    _, kappa, b = build.initial_linearization(explicit)
+    e = explicit.eye
+    limit = explicit_rate_limit(e["inertia"], e["damping"], e["stiffness"], kappa, b)
+    assert 1000.0 < limit < 2000.0                              # 1641 Hz
+    assert explicit_spectral_radius(e["inertia"], e["damping"], e["stiffness"], kappa, b,
+                                    1e-3) > 1.0
+    with pytest.raises(ConfigError, match=r"h.yaml: run.rate_hz: 1000 Hz is below the 16\d\d Hz "
+                                          r"that eye.coupling explicit needs"):
+        build.config_notes(explicit)
+    data["run"]["rate_hz"] = 2000.0
+    assert build.config_notes(validate(data)) == []
+    assert build.config_notes(human) == []                     # impedance at 1 kHz
+    data["eye"]["coupling"], data["run"]["rate_hz"] = "impedance", 500.0
+    notes = build.config_notes(validate(data))
+    assert len(notes) == 1 and notes[0].startswith("run.rate_hz 500 with eye.coupling impedance")

@@ -211,18 +211,29 @@ def test_a_params_file_as_rcl_nests_and_orders_it(tmp_path):
     assert resolve(paper, ros_args=["--params-file", str(params)]).cns["kp"] == 4.0
 
 
-def test_force_velocity_at_a_coarse_rate_is_said(capsys):
-    """Muscles with force_velocity below 5 kHz: one note naming the rate, the muscles and
-    the measured step-rate table; the human preset's own 10 kHz and the paper preset (no
-    force–velocity) at any rate say nothing."""
+def test_a_rate_the_coupling_cannot_integrate_is_said(capsys, tmp_path):
+    """Issue 17: eye.coupling explicit below its stability limit is one line naming the
+    limit and the key, exit 2, before anything runs; impedance below its measured accuracy
+    bound (1 kHz) one note; the human preset's own 1 kHz and the paper preset say nothing."""
+    import subprocess
+    import sys
     from muscle_ros.bringup import resolve
-    resolve(REPO / "config/oculomotor_human.yaml", rate=2000.0)
+    resolve(REPO / "config/oculomotor_human.yaml", rate=500.0)
     err = capsys.readouterr().err.splitlines()
     assert len(err) == 1 and err[0].startswith(
-        "note: run.rate_hz 2000 with muscles[].force_velocity (medial_rectus, lateral_rectus)")
+        "note: run.rate_hz 500 with eye.coupling impedance and muscle dynamics "
+        "(medial_rectus, lateral_rectus)")
     resolve(REPO / "config/oculomotor_human.yaml")
     resolve(REPO / "config/oculomotor.yaml", rate=1000.0)
     assert capsys.readouterr().err == ""
+    overlay = tmp_path / "explicit.yaml"
+    overlay.write_text("eye:\n  coupling: explicit\n")
+    proc = subprocess.run([sys.executable, "-m", "muscle_ros.cli", "simulate",
+                           str(REPO / "config/oculomotor_human.yaml"), "--overlay", str(overlay),
+                           "--out", str(tmp_path / "x.csv")], capture_output=True, text=True)
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1, proc.stderr
+    assert "run.rate_hz: 1000 Hz is below the 1641 Hz that eye.coupling explicit needs" \
+        in proc.stderr and not (tmp_path / "x.csv").exists()
 
 
 @pytest.mark.parametrize("muscle, controller, taken", [

@@ -30,6 +30,7 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 from ..models import ControlModel, EvaluationModel, EyeParams, EyePlant, EyeState
+from ..models.eye import linear_step
 from ..models.domain import ALPHA_RANGE
 from ..models.elementwise import all_finite, any_of, clip, nonfinite, outside, where
 from ..models.spindle import (ExtendedSpindle, SpindleIa, SpindleIaParams, SpindleII,
@@ -55,6 +56,21 @@ class JointSample(NamedTuple):
     position: float
     velocity: float
     effort: float
+
+
+class ImpedanceSample(NamedTuple):
+    """A muscle's state with its local impedance (``eye.coupling: impedance``,
+    docs/numerics.md): (L, L̇, F) as in :class:`JointSample`, and K = ∂F/∂L, B = ∂F/∂L̇ of
+    its signed force at that (L, L̇), and C = ∂²F/∂L̇². On ROS: a JointState of two joints,
+    the muscle's (L, L̇, F) first, then ``<muscle>_impedance`` (K, B, C); a reader of the
+    first joint only (spindle, tendon organ, plot) sees a JointSample."""
+
+    position: float
+    velocity: float
+    effort: float
+    stiffness: float       # K = ∂F/∂L [force per L/L_o]
+    viscosity: float       # B = ∂F/∂L̇ [force per L_o/s]
+    curvature: float       # C = ∂²F/∂L̇² [force per (L_o/s)²]
 
 
 def eye_topic() -> str:
@@ -293,12 +309,28 @@ class SpindleBlock:
                 {"ia": out_ia, "ii": out_ii})
 
 
+SECANT_PASSES = 2
+"""Re-steps of the impedance coupling with the viscosity's secant to the tick's mean speed."""
+
+
 class EyeBlock:
     """Eq. 11: τ = R Σ d_i sat₀(F_i) → exact ZOH step of (θ, ω) (with −k θ if ``stiffness``);
-    publishes (θ, ω, τ)."""
+    publishes (θ, ω, τ).
+
+    ``coupling="impedance"`` (docs/numerics.md): each muscle's force is taken as its
+    linearization F_i + K_i (L_i(θ) − L_i*) + B_i (L̇_i(ω) − L̇_i*) about the (L*, L̇*) it
+    published (:class:`ImpedanceSample`; K = B = 0 for a plain sample or a force that
+    ``pull_only`` saturates), L_i(θ) = L_n,i − d_i R θ / L_o,i (``optimal_lengths``), and
+    the resulting linear plant is stepped exactly over the tick: the muscles' stiffness and
+    viscosity act implicitly, not through the graph's one-tick edges. B_i is taken as the
+    secant B_i + ½ C_i (L̄̇_i − L̇_i*) to the tick's mean velocity L̄̇_i = −d_i R (θ' − θ)/(L_o,i dt),
+    at least B_i/2 (beyond the vertex of the parabola the secant would fall further),
+    found by :data:`SECANT_PASSES` re-steps from the tangent step. τ published: the torque
+    at the end of the tick."""
 
     def __init__(self, muscles, directions, neutral_lengths, inertia, damping, radius,
-                 initial_angle, pull_only, stiffness):
+                 initial_angle, pull_only, stiffness, coupling="explicit",
+                 optimal_lengths=None):
         self.name = "eye"
         self.inputs = {m: Port(muscle_topics(m)["state"], JOINT) for m in muscles}
         self.outputs = {"joint_states": Port(eye_topic(), JOINT)}
@@ -308,6 +340,13 @@ class EyeBlock:
                               directions=directions)
         self.muscles = tuple(muscles)
         self.initial_angle = initial_angle
+        self.coupling = coupling
+        if coupling == "impedance":
+            lo = optimal_lengths or (1.0,) * len(self.muscles)
+            # per muscle: (d_i, L_n,i, R/L_o,i): L_i(θ) = L_n,i − d_i (R/L_o,i) θ
+            self.geometry = tuple(zip(directions, neutral_lengths, (radius / L for L in lo)))
+        elif coupling != "explicit":
+            raise ValueError(f"eye coupling {coupling!r}: explicit or impedance")
 
     def initial_state(self) -> EyeState:
         return EyeState(self.initial_angle, 0.0)
@@ -319,7 +358,37 @@ class EyeBlock:
         """τ = R Σ d_i F_i of the muscles' states, each F_i ≥ 0 if ``pull_only``."""
         return self.plant.torque(*(self.plant.pulled(inputs[m].effort) for m in self.muscles))
 
+    def linearized(self, inputs, speed=None) -> tuple:
+        """(τ₀, κ, b): the muscles' torque τ₀ − κ θ − b ω, linearized (class doc); with
+        ``speed`` [rad/s], B taken as the secant to the muscle velocity at that eye speed."""
+        R, pull_only = self.plant.params.radius, self.plant.pull_only
+        tau = kappa = b = 0.0
+        for m, (d, L_n, arm) in zip(self.muscles, self.geometry):
+            s = inputs[m]
+            F, K, B = s.effort, getattr(s, "stiffness", 0.0), getattr(s, "viscosity", 0.0)
+            if pull_only and not F > 0.0:
+                continue
+            if speed is not None:      # the secant, held where the parabola is monotone
+                B = max(B + 0.5 * getattr(s, "curvature", 0.0) * (-d * arm * speed - s.velocity),
+                        0.5 * B)
+            # F + K (L_n − d arm θ − L*) + B (−d arm ω − L̇*), times the moment d R
+            tau += d * R * (F + K * (L_n - s.position) - B * s.velocity)
+            kappa += R * arm * K
+            b += R * arm * B
+        return tau, kappa, b
+
     def step(self, state: EyeState, inputs, dt):
+        if self.coupling == "impedance":
+            p = self.plant.params
+            tau, kappa, b = self.linearized(inputs)
+            new = linear_step(p.inertia, p.damping + b, p.stiffness + kappa, state.theta,
+                              state.omega, tau, dt)
+            for _ in range(SECANT_PASSES):
+                tau, kappa, b = self.linearized(inputs, (new.theta - state.theta) / dt)
+                new = linear_step(p.inertia, p.damping + b, p.stiffness + kappa, state.theta,
+                                  state.omega, tau, dt)
+            torque = tau - kappa * new.theta - b * new.omega
+            return new, {"joint_states": JointSample(new.theta, new.omega, torque)}
         torque = self.torque(inputs)
         state = self.plant.step(state, torque, dt)
         return state, {"joint_states": JointSample(state.theta, state.omega, torque)}

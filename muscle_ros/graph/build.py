@@ -6,6 +6,7 @@
 """
 from __future__ import annotations
 
+from ..models.eye import explicit_rate_limit
 from ..models.spindle import ExtendedSpindle
 from .blocks import (EyeBlock, GtoBlock, MuscleBlock, SpikingBlock, SpindleBlock, TargetBlock,
                      delay_ticks)
@@ -21,7 +22,7 @@ def muscle_block(config: Config, name: str):
     """MuscleBlock, or DynamicMuscleBlock when any muscle-dynamics option is set."""
     m = muscle_entry(config, name)
     if (m["activation"] or m["force_velocity"] or m["max_force"] != 1.0
-            or m["optimal_length"] != 1.0):
+            or m["optimal_length"] != 1.0 or config.eye["coupling"] == "impedance"):
         return dynamic_muscle_block(config, name)
     return MuscleBlock(m["name"], m["direction"], m["neutral_length"], config.eye["radius"],
                        m["model"], m["length_policy"], m["initial_alpha"],
@@ -65,7 +66,8 @@ def eye_block(config: Config) -> EyeBlock:
                 directions=[m["direction"] for m in config.muscles],
                 neutral_lengths=[m["neutral_length"] for m in config.muscles],
                 **{k: e[k] for k in ("inertia", "damping", "radius", "initial_angle",
-                                     "pull_only", "stiffness")})
+                                     "pull_only", "stiffness", "coupling")},
+                optimal_lengths=[m["optimal_length"] for m in config.muscles])
     if config.stretch["enabled"]:
         return ImposedStretchBlock(args, muscle_entry(config, config.stretch["muscle"]),
                                    config.stretch)
@@ -144,29 +146,67 @@ def silent_calibrated_spindles(config: Config) -> list:
             f"nothing at rest (docs/afferents.md)"]
 
 
-FORCE_VELOCITY_RATE_HZ = 5000.0
-"""The slowest rate measured to run the human preset's saccades close to 40 kHz's: peak
-velocities within 2.2 °/s, 1.4 % (docs/physiology.md § Step rate: 1 kHz unstable, 2 kHz
-rings)."""
+IMPEDANCE_RATE_HZ = 1000.0
+"""The coarsest rate at which the impedance coupling was measured within 3 % of peak
+velocity and 0.1° of final position of 40 kHz (human preset, 2–40° saccades;
+docs/numerics.md § Measured): below it a config gets a note, not an error."""
 
 
-def coarse_force_velocity(config: Config) -> list:
-    """One line if a muscle has ``force_velocity`` and ``run.rate_hz`` is below
-    FORCE_VELOCITY_RATE_HZ: its viscosity reaches the eye through one-tick edges, which
-    needs short ticks (measured on the human preset; other plants differ)."""
-    names = [m["name"] for m in config.muscles if m["force_velocity"]]
-    if not names or config.run["rate_hz"] >= FORCE_VELOCITY_RATE_HZ:
+def initial_linearization(config: Config) -> tuple:
+    """(τ₀, κ, b) of the muscles' torque τ₀ − κ θ − b ω about the initial state (every muscle
+    at its ``initial_alpha`` and activation at rest, θ = ``eye.initial_angle``, ω = 0), from
+    the muscle blocks' own linearization (docs/numerics.md)."""
+    e = config.eye
+    samples = {}
+    for m in config.muscles:
+        block = dynamic_muscle_block(config, m["name"], impedance=True)
+        samples[m["name"]] = block.initial_outputs(block.initial_state())["state"]
+    eye = EyeBlock([m["name"] for m in config.muscles], [m["direction"] for m in config.muscles],
+                   [m["neutral_length"] for m in config.muscles],
+                   *(e[k] for k in ("inertia", "damping", "radius", "initial_angle",
+                                    "pull_only", "stiffness")),
+                   coupling="impedance",
+                   optimal_lengths=[m["optimal_length"] for m in config.muscles])
+    return eye.linearized(samples)
+
+
+def check_rate(config: Config) -> None:
+    """ConfigError if ``eye.coupling: explicit`` is unstable at ``run.rate_hz``: the
+    muscles' stiffness and viscosity at the initial state, fed back through the graph's
+    one-tick edges, make the tick map's spectral radius ≥ 1 (``models.eye.
+    explicit_rate_limit``; necessary, not sufficient: stronger forces later need more)."""
+    if config.eye["coupling"] != "explicit" or config.stretch["enabled"]:
+        return
+    _, kappa, b = initial_linearization(config)
+    e = config.eye
+    limit = explicit_rate_limit(e["inertia"], e["damping"], e["stiffness"], kappa, b)
+    rate = config.run["rate_hz"]
+    if rate < limit:
+        raise ConfigError(f"{config.source}: run.rate_hz: {rate:g} Hz is below the {limit:.0f} Hz "
+                          f"that eye.coupling explicit needs to be stable with these muscles "
+                          f"(their stiffness and viscosity at the initial state act one tick "
+                          f"late); use eye.coupling: impedance or a higher rate "
+                          f"(docs/numerics.md)")
+
+
+def coarse_rate(config: Config) -> list:
+    """One line if ``eye.coupling: impedance`` runs below IMPEDANCE_RATE_HZ, its measured
+    accuracy bound, with a muscle that has ``activation`` or ``force_velocity``."""
+    names = [m["name"] for m in config.muscles if m["activation"] or m["force_velocity"]]
+    rate = config.run["rate_hz"]
+    if config.eye["coupling"] != "impedance" or not names or rate >= IMPEDANCE_RATE_HZ:
         return []
-    return [f"run.rate_hz {config.run['rate_hz']:g} with muscles[].force_velocity "
-            f"({', '.join(names)}): the human preset's saccades were unstable at 1 kHz, rang "
-            f"at 2 kHz and had peak velocities within 1.4 % of 40 kHz's at "
-            f"{FORCE_VELOCITY_RATE_HZ:g} Hz (docs/physiology.md § Step rate)"]
+    return [f"run.rate_hz {rate:g} with eye.coupling impedance and muscle dynamics "
+            f"({', '.join(names)}): measured within 3 % of peak velocity and 0.1° of final "
+            f"position of 40 kHz down to {IMPEDANCE_RATE_HZ:g} Hz, not below "
+            f"(docs/numerics.md)"]
 
 
 def config_notes(config: Config) -> list:
-    """What a command says on stderr before it runs ``config`` (``bringup.resolve``)."""
-    return (rounded_delays(config) + silent_calibrated_spindles(config)
-            + coarse_force_velocity(config))
+    """What a command says on stderr before it runs ``config`` (``bringup.resolve``);
+    ConfigError first if the explicit coupling is unstable at its rate (:func:`check_rate`)."""
+    check_rate(config)
+    return rounded_delays(config) + silent_calibrated_spindles(config) + coarse_rate(config)
 
 
 def _check_whole_ticks(config: Config, delays_ms: dict) -> None:
@@ -199,7 +239,9 @@ def _controller_block(config: Config):
                     **{k: c[k] for k in CNS if k != "targets"})
 
 
-def dynamic_muscle_block(config: Config, name: str) -> DynamicMuscleBlock:
+def dynamic_muscle_block(config: Config, name: str, impedance=None) -> DynamicMuscleBlock:
+    """DynamicMuscleBlock of muscle ``name``; ``impedance`` (default: ``eye.coupling``
+    impedance) publishes its linearization."""
     m = muscle_entry(config, name)
     activation = ((m["activation_time_constant_s"], m["deactivation_time_constant_s"])
                   if m["activation"] else None)
@@ -208,7 +250,9 @@ def dynamic_muscle_block(config: Config, name: str) -> DynamicMuscleBlock:
                               m["initial_alpha"], config.eye["initial_angle"],
                               delay_ticks(config.delays["efferent_ms"], config.dt),
                               m["max_force"], m["optimal_length"], activation,
-                              m["force_velocity"])
+                              m["force_velocity"],
+                              impedance=(config.eye["coupling"] == "impedance"
+                                         if impedance is None else impedance))
 
 
 def saccade_block(config: Config) -> SaccadeGeneratorBlock:
@@ -234,7 +278,8 @@ KIND_KEYS = {
     "target": (*_TIMING, "cns.targets"),
     "cns": (*_TIMING, *(f"cns.{k}" for k in {**CNS, **CNS_SACCADE} if k != "targets"),
             "spindle.*", "eye.*", "delays.*"),      # fused: a plant copy; θ* is the target's
-    "muscle": (*_TIMING, "delays.efferent_ms", "eye.radius", "eye.initial_angle", "muscles.*"),
+    "muscle": (*_TIMING, "delays.efferent_ms", "eye.radius", "eye.initial_angle",
+               "eye.coupling", "muscles.*"),
     "spindle": (*_TIMING, "delays.*", "spindle.*", "cns.gamma", "spikes.*"),
     "gto": (*_TIMING, "delays.afferent_ms", "gto.*", "spikes.*"),
     "spinal": (*_TIMING, "spinal.*", "muscles.initial_alpha"),

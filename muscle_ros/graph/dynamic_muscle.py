@@ -12,7 +12,13 @@ original code). Per tick, with the eye's (θ, ω) of the previous tick:
     F  = F_o · F_ISO(α_a, L) · F_V(L, L̇)  (F_V = 1 when off)                    [N or F_o]
 
 F_ISO = K(α, L)(L − L0(α)) is the paper's isometric spring (Eq. 7), unsaturated; the eye
-saturates at zero with ``pull_only``. Published: (L, L̇, F).
+saturates at zero with ``pull_only``. Published: (L, L̇, F); with ``impedance`` (the
+eye's ``coupling: impedance``) also K = ∂F/∂L and B = ∂F/∂L̇ at that (L, L̇)
+(:class:`~muscle_ros.graph.blocks.ImpedanceSample`, docs/numerics.md), and C = ∂²F/∂L̇²,
+with which the eye corrects B for the velocity it reaches within its tick: F_V's
+derivatives analytic on its branch, ∂F_ISO/∂L a central difference of ``net_force`` with
+step :data:`LENGTH_STEP`, so any force model of the schema linearizes; K's length part is
+0 where ``length_policy: clip`` clips L.
 
 Input range: with activation on, α up to :data:`RATE_LIMIT` is valid (ocular motoneurons
 burst far above 120 pps) and saturates the excitation; beyond it, or negative, α is
@@ -24,12 +30,17 @@ from typing import NamedTuple
 
 from ..models.activation import activated_rate, activation_step, excitation
 from ..models.domain import ALPHA_RANGE
-from ..models.force_velocity import force_velocity
-from .blocks import Counters, JointSample, MuscleBlock, delayed, sanitize
+from ..models.force_velocity import (force_velocity, force_velocity_curvature,
+                                     force_velocity_slopes)
+from .blocks import (LENGTH_RANGE, Counters, ImpedanceSample, JointSample, MuscleBlock, delayed,
+                     sanitize)
 
 RATE_LIMIT = 1000.0
 """Highest α [pps] accepted without counting when activation is on (a bound on spike
 rates, not a physiological claim: see docs/physiology.md)."""
+LENGTH_STEP = 2.0 ** -16
+"""h [L/L_o] of the central difference ∂F_ISO/∂L ≈ (F(L + h) − F(L − h))/2h: truncation
+h² F‴/6 ≈ 4·10⁻¹¹ F‴, rounding ε F/h ≈ 1.5·10⁻¹¹ F (docs/numerics.md)."""
 
 
 class DynamicMuscleState(NamedTuple):
@@ -46,7 +57,7 @@ class DynamicMuscleBlock(MuscleBlock):
 
     def __init__(self, name, direction, neutral_length, radius, model, length_policy,
                  initial_alpha, initial_angle, efferent_ticks, max_force, optimal_length,
-                 activation, force_velocity):
+                 activation, force_velocity, impedance=False):
         super().__init__(name, direction, neutral_length, radius, model, length_policy,
                          initial_alpha, initial_angle, efferent_ticks)
         self.arm = direction * radius / optimal_length
@@ -54,6 +65,7 @@ class DynamicMuscleBlock(MuscleBlock):
         self.time_constants = activation
         self.force_velocity = force_velocity
         self.rate_range = (0.0, RATE_LIMIT) if activation else ALPHA_RANGE
+        self.impedance = impedance
 
     def initial_state(self) -> DynamicMuscleState:
         a = excitation(self.initial_alpha) if self.time_constants else 0.0
@@ -66,10 +78,33 @@ class DynamicMuscleBlock(MuscleBlock):
     def _sample(self, rate, theta, omega, counters):
         L, counters = self._length(theta, counters)
         L_dot = -self.arm * omega
-        F = self.max_force * self.model.net_force(rate, L)
-        if self.force_velocity:
-            F *= force_velocity(L, L_dot)
+        F = self.force(rate, L, L_dot)
+        if self.impedance:
+            return ImpedanceSample(L, L_dot, F, *self.slopes(rate, L, L_dot)), counters
         return JointSample(L, L_dot, F), counters
+
+    def force(self, rate, L, L_dot):
+        """F_o·F_ISO(rate, L)·F_V(L, L̇) [N or F_o] (F_V = 1 when off)."""
+        F = self.max_force * self.model.net_force(rate, L)
+        return F * force_velocity(L, L_dot) if self.force_velocity else F
+
+    def slopes(self, rate, L, L_dot):
+        """(K, B, C) = (∂F/∂L, ∂F/∂L̇, ∂²F/∂L̇²) at the activated ``rate`` [pps], L, L̇:
+        F_V's analytic on its branch, ∂F_ISO/∂L a central difference of ``net_force``
+        (module doc)."""
+        net = self.model.net_force(rate, L)
+        h = LENGTH_STEP
+        clipped = self.clip_length and not LENGTH_RANGE[0] < L < LENGTH_RANGE[1]
+        d_net = 0.0 if clipped else (self.model.net_force(rate, L + h)
+                                     - self.model.net_force(rate, L - h)) / (2.0 * h)
+        if not self.force_velocity:
+            return self.max_force * d_net, 0.0, 0.0
+        fv_L, fv_v = force_velocity_slopes(L, L_dot)
+        if clipped:
+            fv_L = 0.0
+        F = self.max_force * net
+        return (self.max_force * d_net * force_velocity(L, L_dot) + F * fv_L, F * fv_v,
+                F * force_velocity_curvature(L, L_dot))
 
     def initial_outputs(self, state):
         sample, _ = self._sample(self._rate(state.alpha, state.activation), self.initial_angle,

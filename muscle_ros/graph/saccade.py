@@ -226,16 +226,48 @@ class SaccadeGeneratorBlock:
                 lo = mid
         return 0.5 * (lo + hi)
 
+    def burst_travel(self, error, peak, dt):
+        """|ΔD| over one tick of Ḋ = min(peak, |ME|/τ_d), ME = Δ − D, from |ME| = ``error``
+        [rad]: exact (the burst at its peak until |ME| = peak·τ_d, then ME decays as
+        e^{−t/τ_d}), so the saccade does not depend on the tick (docs/numerics.md)."""
+        knee = peak * self.burst_decay                  # |ME| where the peak ends
+        flat = min(max(error - knee, 0.0) / peak, dt)   # time at the peak within the tick
+        rest = error - peak * flat                      # |ME| when the decay starts
+        return peak * flat - rest * math.expm1(-(dt - flat) / self.burst_decay)
+
     def drive(self, i, activation, rate, dt):
         """(rate to send [pps], â after this tick): the inverse of muscle i's activation
-        dynamics that brings â to ``rate``/120 within ``tracking_time_s``."""
+        dynamics, stepped exactly. In continuous time the drive is u = â + (a* − â)·g,
+        g = max(τ/T, 1), a* = ``rate``/120, T = ``tracking_time_s``: â approaches a* as
+        e^{−g t/τ}; while u is beyond the excitation's range [0, 1] the muscle is driven at
+        that bound (â → 1 or 0 with τ) until the law comes back into range. Over a tick:
+        â' at the end of that path, and the rate held over the tick that takes â to â' (the
+        exact activation step, inverted), so the drive does not depend on the tick
+        (docs/numerics.md). A tick at the bound throughout sends the law's own rate (above
+        120 pps at a pulse onset, up to ``burst_rate_max``; the excitation saturates)."""
         tc = self.plant.time_constants[i]
         if tc is None:                   # no activation dynamics: the force follows the rate
             return rate, min(rate, ALPHA_RANGE[1]) / ALPHA_RANGE[1]
-        wanted = rate / ALPHA_RANGE[1]
-        tau = tc[0] if wanted > activation else tc[1]
-        u = activation + (wanted - activation) * max(tau / self.tracking_time, 1.0)
-        alpha = min(max(ALPHA_RANGE[1] * u, 0.0), self.rate_max)
+        top = ALPHA_RANGE[1]
+        wanted = rate / top
+        rising = wanted > activation
+        tau = tc[0] if rising else tc[1]
+        gain = max(tau / self.tracking_time, 1.0)
+        law = activation + (wanted - activation) * gain
+        start, flat = activation, 0.0                   # flat: time at the bound
+        if (law > 1.0) if rising else (law < 0.0):
+            bound = 1.0 if rising else 0.0
+            knee = (wanted * gain - bound) / (gain - 1.0)   # â where the law leaves the bound
+            # a* at the bound itself (a pause, a* = 0): the law never leaves it
+            flat = (tau * math.log((activation - bound) / (knee - bound)) if knee != bound
+                    else math.inf)
+            if flat >= dt:
+                alpha = min(max(top * law, 0.0), self.rate_max)
+                return alpha, activation_step(activation, excitation(alpha), dt, *tc)
+            start = knee
+        end = wanted + (start - wanted) * math.exp(-(dt - flat) * gain / tau)
+        u = activation - (end - activation) / math.expm1(-dt / tau)
+        alpha = min(max(top * u, 0.0), self.rate_max)
         return alpha, activation_step(activation, excitation(alpha), dt, *tc)
 
     # -- block ---------------------------------------------------------------------------
@@ -287,25 +319,24 @@ class SaccadeGeneratorBlock:
                 active = False
             else:
                 peak = self.burst_gain * abs(desired) ** self.burst_exponent
-                burst = math.copysign(min(peak, abs(error) / self.burst_decay), error)
-                if abs(burst) * dt > abs(error):
-                    burst = error / dt
-                displacement += burst * dt
-                command += burst * dt
+                moved = math.copysign(self.burst_travel(abs(error), peak, dt), error)
+                burst = moved / dt                      # the tick's mean burst
+                displacement += moved
+                command += moved
         fixation = 0 if active else state.fixation + 1
         bias, bias_target = (self._calibrate(state, inputs, fixation, dt) if fixation
                              else (state.bias, state.bias_target))
+        rates, activation = [0.0, 0.0], list(state.activation)
         if burst:
             ag = 0 if burst > 0 else 1
-            wanted = [0.0, 0.0]                                   # the antagonist pauses
-            wanted[ag] = self.pulse_rate(command, burst, state.activation[1 - ag])
+            # the antagonist pauses; the agonist balances the force it has at the end of
+            # this tick, when the eye takes both (its tick-start value would be one tick late)
+            rates[1 - ag], activation[1 - ag] = self.drive(1 - ag, activation[1 - ag], 0.0, dt)
+            wanted = self.pulse_rate(command, burst, activation[1 - ag])
+            rates[ag], activation[ag] = self.drive(ag, activation[ag], wanted, dt)
         else:
-            wanted = self.hold_rates(command + bias)
-        rates, activation = [], []
-        for i, (rate, a) in enumerate(zip(wanted, state.activation)):
-            alpha, a = self.drive(i, a, rate, dt)
-            rates.append(alpha)
-            activation.append(a)
+            for i, rate in enumerate(self.hold_rates(command + bias)):
+                rates[i], activation[i] = self.drive(i, activation[i], rate, dt)
         new = SaccadeState(k, goal, pending, active, desired, displacement, command,
                            tuple(activation), bias, bias_target, fixation, burst, held,
                            counters)

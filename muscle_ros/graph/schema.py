@@ -107,6 +107,12 @@ EYE = {
     "stiffness": Field(float, 0.0, "F_o·L_o/rad", "k, passive orbital elasticity: J θ̈ = −β θ̇ "
                        "− k θ + τ (not in the paper: 0 is Eq. 11); N·m/rad in SI presets",
                        non_negative, ">= 0"),
+    "coupling": Field(str, "explicit", "", "how the muscles' forces reach the eye: `explicit` "
+                      "(held over the tick, Eq. 11 as the paper steps it) or `impedance` "
+                      "(each muscle also publishes ∂F/∂L, ∂F/∂L̇, ∂²F/∂L̇²; the eye steps "
+                      "the linearized coupled mechanics exactly over the tick: "
+                      "docs/numerics.md)",
+                      one_of("explicit", "impedance"), "explicit|impedance"),
 }
 MUSCLE = {
     "name": Field(str, None, "", "node and topic namespace (`/<name>/alpha`, ...)",

@@ -63,6 +63,87 @@ def _zoh(J: float, beta: float, k: float, dt: float) -> tuple:
     return (*map(float, phi.ravel()), *map(float, gamma))
 
 
+TAYLOR_TERMS = 10
+"""Terms of the Taylor series of e^Z and φ₁(Z) = (e^Z − I)/Z after scaling ‖Z‖₁ ≤ 1/8:
+the remainder is below (1/8)^11/11! ≈ 3·10⁻¹⁸, under a double's rounding."""
+
+
+def _mul(p, q):
+    """2×2 product of row-major tuples (a, b, c, d)."""
+    return (p[0] * q[0] + p[1] * q[2], p[0] * q[1] + p[1] * q[3],
+            p[2] * q[0] + p[3] * q[2], p[2] * q[1] + p[3] * q[3])
+
+
+def _exp_phi1(z):
+    """(e^Z, φ₁(Z)) of a 2×2 Z by scaling and squaring: e^{2Z} = (e^Z)²,
+    φ₁(2Z) = φ₁(Z)(e^Z + I)/2."""
+    norm = max(abs(z[0]) + abs(z[2]), abs(z[1]) + abs(z[3]))
+    squarings = max(0, math.ceil(math.log2(norm * 8.0))) if norm > 0.0 else 0
+    w = tuple(x * 0.5 ** squarings for x in z)
+    e = phi = (1.0, 0.0, 0.0, 1.0)
+    for n in range(TAYLOR_TERMS, 0, -1):            # Horner: I + W/n (I + W/(n+1) (…))
+        e = tuple(x / n for x in _mul(w, e))
+        e = (e[0] + 1.0, e[1], e[2], e[3] + 1.0)
+        phi = tuple(x / (n + 1) for x in _mul(w, phi))
+        phi = (phi[0] + 1.0, phi[1], phi[2], phi[3] + 1.0)
+    for _ in range(squarings):
+        phi = tuple(0.5 * x for x in _mul(phi, (e[0] + 1.0, e[1], e[2], e[3] + 1.0)))
+        e = _mul(e, e)
+    return e, phi
+
+
+def linear_step(J: float, beta: float, k: float, theta: float, omega: float, torque: float,
+                dt: float) -> EyeState:
+    """Exact step of J θ̈ = −β θ̇ − k θ + τ over dt with τ constant, for any β, k (zero,
+    negative, new every tick): x' = e^{A dt} x + dt φ₁(A dt) B τ, both from one Taylor
+    series with scaling and squaring, in the balanced state (θ, ω dt). The impedance
+    coupling's step, β and k the orbit's plus the muscles' (docs/numerics.md)."""
+    e, phi = _exp_phi1((0.0, 1.0, -k / J * dt * dt, -beta / J * dt))
+    f = torque / J * dt * dt                       # B τ in (θ, ω dt), times dt
+    w = omega * dt
+    return EyeState(e[0] * theta + e[1] * w + phi[1] * f,
+                    (e[2] * theta + e[3] * w + phi[3] * f) / dt)
+
+
+def explicit_spectral_radius(J: float, beta: float, k: float, kappa: float, b: float,
+                             dt: float) -> float:
+    """Spectral radius of the explicit coupling's tick map, linearized: the plant stepped
+    exactly (ZOH) with a muscle torque −κ θ − b ω taken from the state two ticks back
+    (the graph's eye → muscle → eye edges). The run is stable iff it is at most 1 (a plant
+    without stiffness keeps its neutral mode, eigenvalue 1: :data:`NEUTRAL`)."""
+    e, phi = _exp_phi1((0.0, 1.0, -k / J * dt * dt, -beta / J * dt))
+    g0, g1 = phi[1] * dt * dt / J, phi[3] * dt / J      # Γ of (θ, ω): x' = Φ x + Γ τ
+    m = np.array([[e[0], e[1] * dt, -g0 * kappa, -g0 * b],
+                  [e[2] / dt, e[3], -g1 * kappa, -g1 * b],
+                  [1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]])
+    return float(np.max(np.abs(np.linalg.eigvals(m))))
+
+
+NEUTRAL = 1e-9
+"""Spectral radii up to 1 + NEUTRAL count as stable (rounding of a neutral mode)."""
+
+
+def explicit_rate_limit(J: float, beta: float, k: float, kappa: float, b: float) -> float:
+    """The lowest step rate [Hz] at which :func:`explicit_spectral_radius` is at most 1 (to
+    0.1 %, by bisection on log rate in [0.1 Hz, 100 MHz]); 0 without muscle impedance."""
+    if kappa == 0.0 and b == 0.0:
+        return 0.0
+
+    def stable(log_rate):
+        rho = explicit_spectral_radius(J, beta, k, kappa, b, math.exp(-log_rate))
+        return rho <= 1.0 + NEUTRAL
+    lo, hi = math.log(0.1), math.log(1e8)
+    if stable(lo):
+        return 0.1
+    while hi - lo > 1e-3:
+        mid = 0.5 * (lo + hi)
+        if stable(mid):
+            hi = mid
+        else:
+            lo = mid
+    return math.exp(hi)
+
+
 class EyePlant:
     """Eq. 11 with Table 7 defaults; ``muscles`` = (muscle 1, muscle 2) models (default:
     the control model; ``()`` for a plant driven by given forces, as the graph's eye)."""

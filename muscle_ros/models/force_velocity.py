@@ -59,3 +59,35 @@ def slope_at_rest(L, c: BrownFV = BROWN_1999):
     """(∂F_V/∂L̇ at L̇ → 0⁻, at L̇ → 0⁺) [1/(L_o/s)]: the muscle's viscosity per unit
     isometric force, concentric and eccentric."""
     return (-(1.0 + c.cv0 + c.cv1 * L) / c.v_max, (eccentric_limit(L, c) - 1.0) / c.bv)
+
+
+def force_velocity_slopes(L: float, L_dot: float, c: BrownFV = BROWN_1999) -> tuple:
+    """(∂F_V/∂L [1/L_o], ∂F_V/∂L̇ [1/(L_o/s)]) of :func:`force_velocity` at (L, L̇), floats,
+    analytic on the branch that :func:`force_velocity` takes (concentric for L̇ ≤ 0); both 0
+    where the concentric branch is clipped at zero. The muscle's linearization for the
+    impedance coupling (docs/numerics.md)."""
+    if L_dot <= 0.0:
+        s = c.cv0 + c.cv1 * L
+        den = c.v_max + s * L_dot
+        if (c.v_max - L_dot) / den <= 0.0:
+            return 0.0, 0.0
+        return (-(c.v_max - L_dot) * c.cv1 * L_dot / (den * den),
+                -c.v_max * (1.0 + s) / (den * den))
+    p = c.av0 + (c.av1 + c.av2 * L) * L
+    den = c.bv + L_dot
+    return -(c.av1 + 2.0 * c.av2 * L) * L_dot / den, -c.bv * (p + 1.0) / (den * den)
+
+
+def force_velocity_curvature(L: float, L_dot: float, c: BrownFV = BROWN_1999) -> float:
+    """∂²F_V/∂L̇² [1/(L_o/s)²] at (L, L̇), floats, on :func:`force_velocity`'s branch (0 where
+    the concentric branch is clipped): 2 s V_max (1 + s)/(V_max + s L̇)³, s = c_v0 + c_v1 L,
+    concentric; 2 b_v (P + 1)/(b_v + L̇)³, P = a_v0 + a_v1 L + a_v2 L², eccentric."""
+    if L_dot <= 0.0:
+        s = c.cv0 + c.cv1 * L
+        den = c.v_max + s * L_dot
+        if (c.v_max - L_dot) / den <= 0.0:
+            return 0.0
+        return 2.0 * s * c.v_max * (1.0 + s) / (den * den * den)
+    p = c.av0 + (c.av1 + c.av2 * L) * L
+    den = c.bv + L_dot
+    return 2.0 * c.bv * (p + 1.0) / (den * den * den)

@@ -47,7 +47,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, String
 
-from ..graph.blocks import JOINT, JointSample
+from ..graph.blocks import JOINT, ImpedanceSample, JointSample
 from ..graph.build import build, in_controller_slot
 from ..graph.topology import CLOCK_TOPIC, READY_TOPIC, START_TOPIC, Topology
 from . import parameters
@@ -106,16 +106,24 @@ def to_message(kind: str, value, topic: str, stamp):
     msg.header.stamp = stamp
     msg.name = [joint_name(topic)]
     msg.position, msg.velocity, msg.effort = [value.position], [value.velocity], [value.effort]
+    if isinstance(value, ImpedanceSample):        # a second joint: (K, B, C), docs/numerics.md
+        msg.name.append(f"{msg.name[0]}_impedance")
+        msg.position.append(value.stiffness)
+        msg.velocity.append(value.viscosity)
+        msg.effort.append(value.curvature)
     return msg
 
 
 def from_message(kind: str, msg):
-    """Float64 → float; JointState → JointSample (None if a field is missing or not finite)."""
+    """Float64 → float; JointState → JointSample, or ImpedanceSample if it has the second
+    joint of :func:`to_message` (None if a field is missing or not finite)."""
     if kind != JOINT:
         return msg.data
     if not (msg.position and msg.velocity and msg.effort):
         return None
     sample = JointSample(msg.position[0], msg.velocity[0], msg.effort[0])
+    if len(msg.position) > 1 and len(msg.velocity) > 1 and len(msg.effort) > 1:
+        sample = ImpedanceSample(*sample, msg.position[1], msg.velocity[1], msg.effort[1])
     return sample if all(map(math.isfinite, sample)) else None
 
 
