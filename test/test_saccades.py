@@ -18,6 +18,8 @@ from muscle_ros.graph.simulate import run, run_config
 from muscle_ros.graph.topology import Topology
 from muscle_ros.models import main_sequence
 from muscle_ros.tools.saccades import MAX_FINAL_ERROR_DEG, MAX_OVERSHOOT, run_saccades
+from muscle_ros.tools.step_reference import (FINAL_TOLERANCE_DEG, PEAK_TOLERANCE, at_rate,
+                                             deviations, reference)
 
 REPO = Path(__file__).resolve().parents[1]
 HUMAN = REPO / "config/oculomotor_human.yaml"
@@ -31,7 +33,9 @@ def human():
 
 @pytest.fixture(scope="module")
 def main_seq(human):
-    results, _ = run_saccades(human, [2, 5, 10, 15, 20, 30])
+    # issue 9's targets at 10 kHz: a duration resolves to a tick, and the 2° one is 0.5 ms
+    # above its band's floor (the preset's 1 kHz is checked against 40 kHz below)
+    results, _ = run_saccades(at_rate(human, 10000.0), [2, 5, 10, 15, 20, 30])
     return {r["amplitude_target_deg"]: r for r in results}
 
 
@@ -64,6 +68,40 @@ def test_main_sequence_is_a_sequence(main_seq):
     assert v == sorted(v) and d == sorted(d)                  # both grow with amplitude
 
 
+def test_one_kilohertz_is_within_tolerance_of_40_kilohertz(human):
+    """Issue 17: the preset at its 1 kHz (eye.coupling impedance): saccades of 5–40° within
+    3 % of peak velocity and 0.1° of final position (θ at onset + 150 ms) of the same config
+    with every node at 40 kHz, test/data/human_step_reference.json (its "command" remakes
+    it; minutes of CPU, so not here). Measured: docs/numerics.md § Measured."""
+    ref = json.loads((REPO / "test/data/human_step_reference.json").read_text())
+    assert human.run["rate_hz"] == 1000.0 and human.eye["coupling"] == "impedance"
+    assert ref["rate_hz"] == 40000.0 and ref["coupling"] == "impedance"
+    for A, (peak, final) in deviations(reference(human, [5, 10, 20, 30, 40]),
+                                       ref["saccades"]).items():
+        assert abs(peak) <= PEAK_TOLERANCE and abs(final) <= FINAL_TOLERANCE_DEG, (A, peak, final)
+
+
+def test_generator_steps_are_exact():
+    """The burst's travel and the activation drive over one 1 ms tick equal 1000 ticks of
+    1 µs (the continuous laws), whatever the tick: peak phase, knee, decay; pulse, pause."""
+    human = load(HUMAN)
+    gen = build.cns_block(human)
+    peak = 5.0
+    for error in (0.2, 0.0505, 0.03):                 # at the peak, across the knee, decaying
+        fine, e = 0.0, error
+        for _ in range(1000):
+            step = gen.burst_travel(e, peak, 1e-6)
+            fine, e = fine + step, e - step
+        assert gen.burst_travel(error, peak, 1e-3) == pytest.approx(fine, rel=1e-9)
+    for a, rate in ((0.08, 120.0), (0.08, 40.0), (0.5, 0.0), (0.3, 20.0)):
+        fine = a
+        for _ in range(1000):
+            _, fine = gen.drive(0, fine, rate, 1e-6)
+        alpha, coarse = gen.drive(0, a, rate, 1e-3)
+        assert coarse == pytest.approx(fine, rel=1e-3, abs=1e-6), (a, rate)
+        assert 0.0 <= alpha <= human.cns["burst_rate_max"]
+
+
 def test_generator_has_the_cns_ports(human):
     gen, pi = build.cns_block(human), SpindleDecoder(human.muscles, 1.0, 40.0, 0.3, 0.0)
     assert isinstance(gen, SaccadeGeneratorBlock)
@@ -72,9 +110,13 @@ def test_generator_has_the_cns_ports(human):
 
 
 def test_pulse_exceeds_120_pps_and_antagonist_pauses(human):
-    _, series = run_saccades(human, [20])
+    # above 120 pps while the drive stays at the excitation's bound for a whole tick: at
+    # 1 kHz from 30° on (20°: 114 pps, the bound is left within the first tick), 20° at 5 kHz
+    _, fine = run_saccades(at_rate(human, 5000.0), [20])
+    assert max(fine[20]["medial_rectus_alpha"]) > 120.0       # the pulse onset (183 pps)
+    _, series = run_saccades(human, [20, 30])
+    assert max(series[30]["medial_rectus_alpha"]) > 120.0     # 271 pps
     s = series[20]
-    assert max(s["medial_rectus_alpha"]) > 120.0               # the pulse onset
     t = s["t"]
     during = [a for tt, a, w in zip(t, s["lateral_rectus_alpha"], s["omega"]) if w > 100.0]
     assert during and max(during) == 0.0                     # antagonist silent
@@ -170,7 +212,8 @@ def test_cli_saccades_and_simulate(tmp_path):
     assert sim.returncode == 0, sim.stderr
     with open(csv_path) as fh:
         rows = list(csv.DictReader(fh))
-    assert len(rows) == 4001 and {"t", "theta", "omega"} <= set(rows[0])
+    assert len(rows) == round(0.4 * load(HUMAN).run["rate_hz"]) + 1     # 401 at 1 kHz
+    assert {"t", "theta", "omega"} <= set(rows[0])
     assert all(math.isfinite(float(r[c])) for r in rows for c in ("theta", "omega"))
     assert float(rows[-1]["theta"]) == pytest.approx(0.1745, abs=math.radians(0.5))
 
