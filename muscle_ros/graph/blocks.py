@@ -17,7 +17,8 @@ EyeBlock and TargetBlock accept parameters, states and inputs that are arrays of
 which keeps the float path the expression it was.
 
 Values: a ``SCALAR`` port carries a float (std_msgs/Float64); a ``JOINT`` port carries a
-:class:`JointSample` (sensor_msgs/JointState with one joint). Topic names are relative
+:class:`JointSample` (sensor_msgs/JointState with one joint), or a muscle's
+:class:`ImpedanceSample` (a second joint, ``eye.coupling: impedance``, docs/numerics.md). Topic names are relative
 (``eye/joint_states``): a node resolves them in its namespace, the topology prefixes
 ``run.namespace``. An input with a ``default`` is optional: a node whose input has no
 publisher reads the default (README § Your own controller).

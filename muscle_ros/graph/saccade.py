@@ -19,7 +19,8 @@ Local-feedback model (Robinson 1975; Jürgens, Becker & Kornhuber 1981; Scudder 
   whose exponential tail makes durations far longer than Carpenter's law at every
   amplitude (docs/physiology.md § Saccade generator). The burst ends (omnipause neurons
   resume) when |ME| ≤ ``burst_end_rad``. The same burst feeds the neural integrator,
-  N' = B, so the step follows the pulse.
+  N' = B, so the step follows the pulse. D and N move by the exact travel of a tick
+  (:meth:`SaccadeGeneratorBlock.burst_travel`), not an Euler step.
 * **Motoneurons: pulse–slide–step**, from the CNS's internal model of the plant
   (:class:`PlantModel`: the same F_ISO, F_V, activation time constants and orbit as the
   blocks it drives — a calibrated model, as cerebellar adaptation is held to keep it):
@@ -31,7 +32,8 @@ Local-feedback model (Robinson 1975; Jürgens, Becker & Kornhuber 1981; Scudder 
     at ω = B; the antagonist pauses (0 pps);
   - both go through an inverse of the muscles' activation dynamics: the rate sent is
     120·u with u = â + (a* − â)·max(τ/T, 1), a* the wanted activation (rate/120), â the
-    internal-model activation, T = ``tracking_time_s``. At the pulse onset u exceeds 1:
+    internal-model activation, T = ``tracking_time_s`` (stepped exactly over a tick,
+    :meth:`SaccadeGeneratorBlock.drive`). At the pulse onset u exceeds 1:
     motoneuron rates above 120 pps (up to ``burst_rate_max``), which the muscle's
     excitation saturates. When the burst stops, the drive relaxes from the pulse to the
     step as â approaches the step's activation: the *slide*.
