@@ -21,7 +21,7 @@ eye:
   initial_angle: 0.0
   pull_only: true
   coupling: impedance   # muscles publish ∂F/∂L, ∂F/∂L̇; the eye steps the linearized coupled
-                        # mechanics exactly (explicit: unstable below ≈ 1.8 kHz here)
+                        # mechanics exactly (explicit: unstable below 1641 Hz at rest here)
 muscles:
   - name: medial_rectus
     direction: 1
