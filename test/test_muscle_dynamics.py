@@ -188,9 +188,8 @@ def test_impedance_sample_is_the_block_force_s_derivatives():
     """K, B, C of the published ImpedanceSample against differences of the block's own force
     (the control model, F_o = 2 N, L_o = 40 mm), and (L, L̇, F) unchanged from explicit."""
     from muscle_ros.graph.blocks import ImpedanceSample
-    args = ("medial_rectus", 1, 1.0, 0.012, "control", "clip", 40.0, 0.0, 0, 2.0, 0.04,
-            (0.005, 0.01), True)
-    plain, imp = DynamicMuscleBlock(*args), DynamicMuscleBlock(*args, impedance=True)
+    args = dict(name="medial_rectus", initial_alpha=40.0)
+    plain, imp = dynamic(**args), dynamic(**args, impedance=True)
     inputs = {"alpha": 40.0, "eye": JointSample(0.05, -3.0, 0.0)}
     _, out_plain = plain.step(plain.initial_state(), inputs, 1e-3)
     state, out = imp.step(imp.initial_state(), inputs, 1e-3)
