@@ -14,12 +14,12 @@ from muscle_ros.graph.build import cns_block, spindle_block
 from muscle_ros.graph.topology import Topology
 from muscle_ros.graph.schema import validate
 from muscle_ros.graph.simulate import run_config
-from muscle_ros.models.calibrate import calibrate, shipped_output, target
+from muscle_ros.models.calibrate import DEFAULT_FIT, calibrate, design, shipped_output, target
 from muscle_ros.models.gto import GolgiTendonOrgan
 from muscle_ros.models.records import RecordError, load_records, read_csv, shipped_directory
 from muscle_ros.models.spikes import SpikeTrain
-from muscle_ros.models.spindle import (ExtendedSpindle, ExtendedSpindleParams, SpindleIa,
-                                       SpindleII, features, params_from_dict, relax)
+from muscle_ros.models.spindle import (FEATURES, ExtendedSpindle, ExtendedSpindleParams,
+                                       SpindleIa, SpindleII, features, params_from_dict, relax)
 
 REPO = Path(__file__).resolve().parents[1]
 SHIPPED = json.loads(shipped_output().read_text())
@@ -89,6 +89,7 @@ def test_vectorized_features_match_the_step():
         a_d = ExtendedSpindle(p).initial_state(gamma_dynamic).act_dynamic
         expected = np.maximum(np.array(p.gains(a_d, 0.0)) @ phi, 0.0)
         got = ExtendedSpindle(p).response(t, L, L_dot, gamma_dynamic)
+        # a 6-term dot product (BLAS) against the stepped sum: rounding ≤ 6u Σ|g φ| ≈ 1e-12 pps
         assert np.max(np.abs(got - expected)) < 1e-9
         assert np.all(got[1650:1800] == 0.0)            # shortening silences the Ia
 
@@ -151,17 +152,73 @@ def test_shipped_records_cr_line_endings_and_provenance():
 # ------------------------------------------------------------------ calibration
 
 
+FTOL = 1e-8
+"""scipy.optimize.least_squares' default ftol, the one calibrate.fit runs with."""
+SHAPE = ("exponent", "tau_fast_s", "tau_slow_s")
+
+
+def _fit_residual(p, records):
+    """What calibrate.fit minimizes: design · gains − rate, each record weighted 1/√n."""
+    gains = np.array([g for name in FEATURES for g in getattr(p, name)])
+    return np.concatenate([(design(p, r) @ gains - r.rate) / math.sqrt(len(r.t))
+                           for r in records])
+
+
+def _fit_jacobian(p, records):
+    """∂f/∂θ, θ = (shape, gains): central differences in the shape, the design in the gains."""
+    from dataclasses import replace
+    columns = []
+    for name in SHAPE:
+        x = getattr(p, name)
+        h = 1e-6 * x
+        columns.append((_fit_residual(replace(p, **{name: x + h}), records)
+                        - _fit_residual(replace(p, **{name: x - h}), records)) / (2 * h))
+    A = np.concatenate([design(p, r) / math.sqrt(len(r.t)) for r in records])
+    return np.column_stack(columns + list(A.T))
+
+
+def _theta(p):
+    return np.array([getattr(p, n) for n in SHAPE] + [g for n in FEATURES for g in getattr(p, n)])
+
+
 def test_calibration_reproduces_the_shipped_parameters():
-    doc = calibrate(load_records(shipped_directory()))
+    """The fit again, to the optimizer's resolution (OpenBLAS kernels differ by CPU, and a
+    least-squares solve sits inside every cost evaluation): least_squares stopped on ftol
+    (status 2), the last step lowered F = ½‖f‖² by less than ftol·F, so we take each fit to be
+    within ftol·F of the minimum, i.e. ‖J δθ‖ ≤ √(2 ftol F) (F quadratic there); two fits lie
+    within ρ = 2√(2 ftol F) of each other. Each parameter's allowance is that ellipsoid's
+    half-width ρ √((JᵀJ)⁻¹)_ii (here ≈ 1e-3 of the gains; the kernels Haswell, Sandybridge,
+    Prescott, Zen move them by < 4e-4 of it), each record's RMSE by ρ ‖J_r L⁻ᵀ‖ (JᵀJ = LLᵀ)
+    plus the two roundings to 1e-3 pps of the JSON."""
+    records = load_records(shipped_directory())
+    doc = calibrate(records)
     for afferent in ("ia", "ii"):
-        got, want = doc["models"][afferent], SHIPPED["models"][afferent]
-        for key, value in want.items():
-            if isinstance(value, list):
-                np.testing.assert_allclose(got[key], value, rtol=1e-6, atol=1e-6)
-            elif isinstance(value, float):
-                assert got[key] == pytest.approx(value, rel=1e-6), key
-    assert [s["rmse_pps"] for s in doc["scores"]] == pytest.approx(
-        [s["rmse_pps"] for s in SHIPPED["scores"]], abs=1e-3)
+        assert SHIPPED["fit"][afferent]["status"] == 2                   # an ftol stop
+        fitted = [r for r in records if r.afferent == afferent and r.name in DEFAULT_FIT]
+        want = params_from_dict(SHIPPED["models"][afferent])
+        got = params_from_dict(doc["models"][afferent])
+        fixed = {k: v for k, v in SHIPPED["models"][afferent].items() if not isinstance(
+            v, list) and k not in SHAPE}                                  # not fitted
+        assert {k: doc["models"][afferent][k] for k in fixed} == fixed
+        f = _fit_residual(want, fitted)
+        rho = 2 * math.sqrt(2 * FTOL * (0.5 * f @ f))
+        J = _fit_jacobian(want, fitted)
+        live = np.any(J != 0.0, axis=0)                                   # gains without data: 0
+        np.testing.assert_array_equal(_theta(got)[~live], 0.0)
+        np.testing.assert_array_equal(_theta(want)[~live], 0.0)
+        J = J[:, live]
+        half = rho * np.sqrt(np.diag(np.linalg.inv(J.T @ J)))
+        assert np.all(np.abs(_theta(got)[live] - _theta(want)[live]) <= half), afferent
+        assert np.linalg.norm(_fit_residual(got, fitted) - f) <= rho
+        L_inv = np.linalg.inv(np.linalg.cholesky(J.T @ J))
+        for r, mine, shipped in zip(records, doc["scores"], SHIPPED["scores"]):
+            assert mine["record"] == shipped["record"] == r.name
+            if r.afferent != afferent:
+                continue
+            J_r = _fit_jacobian(want, [r])[:, live]
+            sensitivity = np.linalg.norm(J_r @ L_inv.T, 2)
+            assert abs(mine["rmse_pps"] - shipped["rmse_pps"]) <= rho * sensitivity + 1e-3 + 1e-12
+            assert mine["met"] == shipped["met"], r.name
 
 
 SCORES = {s["record"]: s for s in SHIPPED["scores"]}

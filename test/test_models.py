@@ -196,15 +196,69 @@ def test_published_residuals_do_not_reproduce(published, evaluation):
     assert r.rms > 0.5                # documented: RMS 0.697, max 1.97
 
 
+U = np.finfo(float).eps / 2                      # unit roundoff
+BACKWARD = 10 * U
+"""Normwise backward error allowed to one least-squares solve (numpy's lstsq, LAPACK gelsd, is
+backward stable: a small multiple of u; the worst-case constants p(m, n) are pessimistic)."""
+
+
+def _lstsq_allowance(A, x, b, dA, db):
+    """First-order bound on ‖δx‖ of min ‖Ax − b‖ (A of full column rank, r = b − Ax) when A and b
+    move by ‖δA‖ ≤ dA, ‖δb‖ ≤ db (Wedin; Higham 2002, Thm 20.1):
+    ‖δx‖ ≤ ‖A⁺‖ (dA ‖x‖ + db) + ‖A⁺‖² dA ‖r‖; ‖A⁺‖ = 1/σ_min, so it grows like κ(A)²·‖r‖."""
+    pinv = 1.0 / np.linalg.svd(A, compute_uv=False)[-1]
+    r = np.linalg.norm(b - A @ x)
+    return pinv * (dA * np.linalg.norm(x) + db) + pinv**2 * dA * r
+
+
 def test_identify_reproduces_shipped_json():
+    """identify() solves identify.py's two least-squares problems again. OpenBLAS picks its
+    kernels by CPU, so the result agrees with the shipped JSON to what the problems'
+    conditioning allows (two solves, each with backward error ≤ BACKWARD, and the rest
+    lengths' roots to brentq's xtol), not to the last digit: on this machine the kernels
+    Haswell, Sandybridge, Prescott and Zen move the stiffness by ≤ 1e-11, the allowance is
+    ≈ 3e-5 (‖x‖ = 87), set by κ(design)² ‖r‖ with κ ≈ 2.5e4."""
+    from muscle_ros.models.control import ALPHA_SCALE
+    from muscle_ros.models.identify import ALPHA_GRID, CENTER, LENGTH_GRID, SCALE
     coeffs, report = identify()
     shipped = json.loads(JSON.read_text())
-    np.testing.assert_allclose(coeffs.rest, shipped['rest'], rtol=0, atol=1e-12)
-    np.testing.assert_allclose(coeffs.stiffness, shipped['stiffness'], rtol=0, atol=1e-12)
-    assert coeffs.length_center == shipped['length_center']
-    assert coeffs.length_scale == shipped['length_scale']
-    assert report['residuals_vs_evaluation']['rms'] == pytest.approx(
-        shipped['report']['residuals_vs_evaluation']['rms'], rel=1e-9)
+    assert coeffs.length_center == shipped['length_center'] == CENTER   # constants, not fitted
+    assert coeffs.length_scale == shipped['length_scale'] == SCALE
+    evaluation = EvaluationModel(policy='extrapolate')
+    a = ALPHA_GRID / ALPHA_SCALE
+    rest = np.array(shipped['rest'])
+    # rest[0]: brentq's root at α = 0, each run within xtol + 4u|L| (L ≤ 1.3) of the true one
+    root = 1e-14 + 4 * U * 1.3
+    assert abs(coeffs.rest[0] - rest[0]) <= 2 * root
+    # rest[1:]: [a, a²] c = L0(α) − L0(0); each datum off by ≤ 2 roots per run
+    B = np.stack([a, a * a], 1)
+    y = evaluation_rest_lengths(evaluation, ALPHA_GRID) - coeffs.rest[0]
+    d_rest = (_lstsq_allowance(B, rest[1:], y, 2 * BACKWARD * np.linalg.norm(B, 2),
+                               2 * BACKWARD * np.linalg.norm(y))
+              + np.sqrt(len(a)) * 4 * root / np.linalg.svd(B, compute_uv=False)[-1])
+    assert np.linalg.norm(np.subtract(coeffs.rest[1:], rest[1:])) <= d_rest
+    # stiffness: the design of identify.py (columns a^i ℓ^j (L − L0(a))), its stretch column
+    # moved by the rest lengths' change (≤ |δc0| + √2 ‖δc[1:]‖ on a ∈ [0, 1])
+    aa, LL = np.meshgrid(a, LENGTH_GRID, indexing='ij')
+    ell = (LL - CENTER) / SCALE
+    basis = np.stack([(aa**i * ell**j).ravel() for i in range(4) for j in range(7)], 1)
+    stretch = (LL - np.polynomial.polynomial.polyval(aa, rest)).ravel()
+    A = basis * stretch[:, None]
+    b = evaluation.net_force(aa * ALPHA_SCALE, LL).ravel()
+    x = np.ravel(shipped['stiffness'])
+    d_L0 = 2 * root + np.sqrt(2) * d_rest
+    dA = d_L0 * np.linalg.norm(basis, 2) + 2 * BACKWARD * np.linalg.norm(A, 2)
+    d_stiffness = _lstsq_allowance(A, x, b, dA, 2 * BACKWARD * np.linalg.norm(b))
+    assert d_stiffness < 1e-4 * np.linalg.norm(x)                # the allowance means something
+    assert np.linalg.norm(np.ravel(coeffs.stiffness) - x) <= d_stiffness
+    # κ = σ_max/σ_min and |δσ| ≤ ‖δA‖ (Weyl): δκ/κ ≤ ‖δA‖ (1/σ_min + 1/σ_max)
+    sigma = np.linalg.svd(A, compute_uv=False)
+    assert report['design_condition_number'] == pytest.approx(
+        shipped['report']['design_condition_number'], rel=dA * (1 / sigma[-1] + 1 / sigma[0]))
+    # the force on the grid moves by ≤ ‖A‖ ‖δx‖ + ‖δA‖ ‖x‖ (sat₀ is 1-Lipschitz): the RMS by that / √N
+    d_rms = (np.linalg.norm(A, 2) * d_stiffness + dA * np.linalg.norm(x)) / np.sqrt(len(b))
+    assert abs(report['residuals_vs_evaluation']['rms']
+               - shipped['report']['residuals_vs_evaluation']['rms']) <= d_rms
 
 
 def test_identified_rest_length_close_to_table_3(identified):

@@ -106,7 +106,14 @@ def test_tendon_organs_inhibit_their_own_pool():
 
 def test_paper_preset_unchanged():
     """No segment in the paper preset, and its run equals the reference of commit 4677d9a
-    (θ, both α and one II rate, every 50th tick of the 30 s run)."""
+    (θ, both α and one II rate, every 50th tick of the 30 s run).
+
+    Bit-identity holds on any x86 CPU because the paper preset's step path is scalar: Python
+    float arithmetic and libm's math.exp/expm1 (models/elementwise.py; the eye has no
+    stiffness, so no expm), no BLAS or LAPACK call and no numpy ufunc per tick. Checked by
+    hand: a profile of run_config shows only math.exp, math.expm1 and builtins per tick; the
+    run is cmp-identical under OPENBLAS_CORETYPE=Prescott/Sandybridge, numpy's AVX2/FMA3
+    loops disabled and glibc's exp_avx/sse2 instead of exp_fma (GLIBC_TUNABLES)."""
     config = load(PRESET)
     assert "spinal" not in {n.kind for n in Topology(config).nodes}
     reference = json.loads((REPO / "test/data/paper_reference.json").read_text())
