@@ -222,21 +222,54 @@ def test_calibration_reproduces_the_shipped_parameters():
 
 
 SCORES = {s["record"]: s for s in SHIPPED["scores"]}
+ROUNDED = 5e-4 + 1e-9
+"""The JSON's scores are rounded to 1e-3 pps (calibrate.py), plus float representation."""
 
 
-@pytest.mark.parametrize("name", sorted(SCORES))
-def test_rmse_target(name):
-    """Issue 10 targets: Ia 15 pps (no drive) / 20 pps (γ), II 10 pps. Records that miss
-    are strict xfails: docs/afferents.md reports them; if one starts passing, this fails
-    until the docs are updated."""
-    record = next(r for r in load_records(shipped_directory()) if r.name == name)
-    p = params_from_dict(SHIPPED["models"][record.afferent])
+def _rmse_shipped(name):
     from muscle_ros.models.calibrate import rmse
-    e = rmse(p, record)
-    assert e == pytest.approx(SCORES[name]["rmse_pps"], abs=1e-3)
-    if not SCORES[name]["met"]:
-        pytest.xfail(f"{name}: RMSE {e:.1f} pps > target {target(record)} (docs/afferents.md)")
+    record = next(r for r in load_records(shipped_directory()) if r.name == name)
+    return rmse(params_from_dict(SHIPPED["models"][record.afferent]), record), record
+
+
+@pytest.mark.parametrize("name", [
+    name if SCORES[name]["met"] else pytest.param(name, marks=pytest.mark.xfail(
+        strict=True, reason=f"{name}: RMSE {SCORES[name]['rmse_pps']} pps > target "
+                            f"{SCORES[name]['target_pps']:g} (docs/afferents.md)"))
+    for name in sorted(SCORES)])
+def test_rmse_target(name):
+    """Issue 10 targets: Ia 15 pps (no drive) / 20 pps (γ), II 10 pps. The records the
+    shipped JSON marks as missed are strict xfails (marks built from the JSON): if one
+    starts meeting its target, its xfail fails until the JSON and docs/afferents.md say so."""
+    e, record = _rmse_shipped(name)
     assert e <= target(record)
+
+
+def test_rmse_table_of_the_docs_is_the_shipped_json():
+    """docs/afferents.md § RMSE on every record: every row is the shipped JSON's score (to
+    the table's 0.01 pps), role, target and met/missed, and the JSON's score is the shipped
+    models' RMSE on the record now."""
+    text = (REPO / "docs/afferents.md").read_text()
+    section = text[text.index("### RMSE on every record"):]
+    rows = [[c.strip() for c in line.strip().strip("|").split("|")]
+            for line in section.splitlines()[:60] if line.startswith("| ") and
+            line.split("|")[1].strip() in {s["panel"] for s in SHIPPED["scores"]}]
+    by_panel = {s["panel"]: s for s in SHIPPED["scores"]}
+    assert [r[0] for r in rows] == [s["panel"] for s in SHIPPED["scores"]]
+    for panel, drive, speed, role, _before, score, goal, met in rows:
+        s = by_panel[panel]
+        e, record = _rmse_shipped(s["record"])
+        assert abs(e - s["rmse_pps"]) <= ROUNDED, s["record"]
+        assert abs(float(score) - s["rmse_pps"]) <= 0.005 + 1e-9, panel
+        assert drive.split(",")[0] == {"ia": "Ia", "ii": "II"}[s["afferent"]], panel
+        assert float(speed) == s["velocity"] and role == s["role"], panel
+        assert float(goal) == s["target_pps"] == target(record), panel
+        assert met.startswith("met" if s["met"] else "**missed**"), panel
+        if not s["met"] and "(by " in met:
+            by = float(met.split("(by ")[1].rstrip(")"))
+            assert abs(by - (s["rmse_pps"] - s["target_pps"])) <= 0.005 + 1e-9, panel
+    met = sum(s["met"] for s in SHIPPED["scores"])
+    assert f"{met} of {len(SHIPPED['scores'])} met" in section
 
 
 def test_calibration_that_does_not_converge_writes_nothing(tmp_path):

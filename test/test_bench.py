@@ -308,7 +308,11 @@ def test_quick_bench_end_to_end(tmp_path, ros_env):
     names = {t["target"] for t in res["targets"]}
     assert "realtime at 1 kHz: graph ≥ 0.95× events ring and ≥ 950 Hz" in names
     assert "stepped, processes: step ≤ 1.25× events barrier" in names
-    assert all(t["met"] in (True, False) for t in res["targets"])
+    # every "met" is the comparison of the numbers written beside it (JSON round trip)
+    assert bench.targets(res) == res["targets"]
+    by_name = {t["target"]: t["met"] for t in res["targets"]}
+    assert by_name["stepped, processes: step ≤ 1.25× events barrier"] == (
+        st["step_ms_multiprocess"] <= 1.25 * st["bare_events_step_ms_multiprocess"])
     sc = res["scaling"]
     assert len(sc["offline_step_us"]) == len(sc["muscles"])
     for layout, row in sc["layouts"].items():

@@ -330,8 +330,9 @@ def test_sigkill_of_a_node_stops_the_graph_and_keeps_the_bag(tmp_path, spawn, en
     os.kill(eye, signal.SIGKILL)
     killed = time.monotonic()
     noticed, _ = up.wait_line(r"error: node eye died \(killed by SIGKILL\)")
-    assert up.wait() == 1, up.output
-    assert noticed > killed, up.output           # how soon is reported, not asserted
+    assert up.wait() == 1, up.output             # how soon is printed below, not asserted
+    died = [line for _, line in up.lines if line.startswith("error: node ")]
+    assert died == ["error: node eye died (killed by SIGKILL); stopping the graph"], up.output
     assert "stopped the graph" in up.output
     assert not tagged(env)
 

@@ -292,9 +292,24 @@ def test_scalar_equals_vectorized(model, method):
 
 
 def test_control_scalar_returns_float(identified):
-    assert isinstance(identified.force(60.0, 1.0), float)
-    assert isinstance(identified.stiffness(60.0, 1.0), float)
-    assert isinstance(identified.rest_length(60.0), float)
+    """A float in, a float out (the nodes' step path), and the value of Eq. 7 summed term by
+    term from the shipped coefficients: L0 = Σ rest_i a^i, K = Σ k_ij a^i ℓ^j, a = α/120,
+    ℓ = (L − 0.95)/0.55 (another summation order than Horner's: rel 1e-12 covers the
+    28 terms' rounding, ≤ 28u Σ|k_ij a^i ℓ^j| / |K| ≈ 1e-13 here)."""
+    c = identified.coefficients
+    for alpha, L in ((60.0, 1.0), (84.0, 0.47), (24.0, 0.53), (110.0, 1.4)):
+        a, ell = alpha / 120.0, (L - c.length_center) / c.length_scale
+        L0 = sum(r * a**i for i, r in enumerate(c.rest))
+        terms = [k * a**i * ell**j for i, row in enumerate(c.stiffness) for j, k in enumerate(row)]
+        K = sum(terms)
+        assert 28 * U * sum(map(abs, terms)) / abs(K) < 1e-12
+        rest, stiffness = identified.rest_length(alpha), identified.stiffness(alpha, L)
+        force, net = identified.force(alpha, L), identified.net_force(alpha, L)
+        assert all(type(v) is float for v in (rest, stiffness, force, net))
+        assert rest == pytest.approx(L0, rel=1e-12)
+        assert stiffness == pytest.approx(K, rel=1e-12)
+        assert net == pytest.approx(K * (L - L0), rel=1e-12)
+        assert force == max(net, 0.0)
 
 
 def test_chunked_equals_unchunked(identified):
