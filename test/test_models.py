@@ -255,7 +255,7 @@ def test_identify_reproduces_shipped_json():
     sigma = np.linalg.svd(A, compute_uv=False)
     assert report['design_condition_number'] == pytest.approx(
         shipped['report']['design_condition_number'], rel=dA * (1 / sigma[-1] + 1 / sigma[0]))
-    # the force on the grid moves by ≤ ‖A‖ ‖δx‖ + ‖δA‖ ‖x‖ (sat₀ is 1-Lipschitz): the RMS by that / √N
+    # the grid's force moves by ≤ ‖A‖ ‖δx‖ + ‖δA‖ ‖x‖ (sat₀ is 1-Lipschitz), its RMS by that / √N
     d_rms = (np.linalg.norm(A, 2) * d_stiffness + dA * np.linalg.norm(x)) / np.sqrt(len(b))
     assert abs(report['residuals_vs_evaluation']['rms']
                - shipped['report']['residuals_vs_evaluation']['rms']) <= d_rms

@@ -633,9 +633,13 @@ def test_plot_refuses_what_it_cannot_draw(tmp_path):
     with BagWriter(empty, {'/eye/joint_states': store.types['sensor_msgs/msg/JointState'].__msgtype__}):
         pass
     (tmp_path / 'sweep.csv').write_text('cns.kp,rmse\n1,2\n')
-    for source, says in ((tmp_path / 'nope', 'no such bag directory or CSV'),
-                         (tmp_path / 'sweep.csv', 'no eye samples'), (empty, 'no eye samples')):
-        proc = subprocess.run([sys.executable, '-m', 'muscle_ros.cli', 'plot', str(source),
-                               '--out', str(tmp_path / 'x.png')], capture_output=True, text=True)
-        assert proc.returncode == 2 and proc.stderr.startswith(f'error: {source}: {says}'), proc.stderr
+    cases = ((tmp_path / 'nope', 'no such bag directory or CSV'),
+             (tmp_path / 'sweep.csv', 'no eye samples'), (empty, 'no eye samples'))
+    procs = [subprocess.Popen([sys.executable, '-m', 'muscle_ros.cli', 'plot', str(source),
+                               '--out', str(tmp_path / 'x.png')], stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True)
+             for source, _ in cases]                     # the three at once
+    for proc, (source, says) in zip(procs, cases):
+        _, stderr = proc.communicate(timeout=120)
+        assert proc.returncode == 2 and stderr.startswith(f'error: {source}: {says}'), stderr
     assert not (tmp_path / 'x.png').exists()

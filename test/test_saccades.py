@@ -82,13 +82,15 @@ def test_pulse_exceeds_120_pps_and_antagonist_pauses(human):
 
 def test_spindle_calibration_corrects_a_model_mismatch(human):
     """The real muscles 15 % stronger than the CNS's internal model: the step alone leaves
-    a fixation error; the spindle calibration removes it within seconds."""
+    a fixation error; the spindle calibration removes it within seconds. Without it the
+    error is constant from 2 s on (0.306° at 2, 3 … 8 s): 3 s of that run suffice."""
     data = human.as_dict()
     data["cns"]["targets"] = [[0.0, 0.0], [0.05, math.radians(10.0)]]
-    data["run"].update(duration_s=8.0, rate_hz=5000.0)
+    data["run"]["rate_hz"] = 5000.0
     errors = {}
-    for gain in (0.0, 0.5):
+    for gain, duration in ((0.0, 3.0), (0.5, 8.0)):
         data["cns"]["calibration_gain"] = gain
+        data["run"]["duration_s"] = duration
         model = validate(copy.deepcopy(data))
         plant = copy.deepcopy(data)
         for m in plant["muscles"]:

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import json
 import math
+import subprocess
+import sys
 import time
 
 import numpy as np
@@ -180,23 +182,49 @@ def test_overlays_apply_in_order_and_by_muscle(tmp_path):
     ("spine: {enabled: true}", "spine: unknown section"),
     ("muscles: {superior_rectus: {max_force: 0.5}}", "superior_rectus: unknown muscle"),
 ])
-def test_bad_overlay_is_one_line_and_exit_2(tmp_path, ros_env, text, message):
+def test_bad_overlay_is_one_line_and_exit_2(tmp_path, capsys, text, message):
+    """simulate, reflex and up refuse it: exit 2, one line (stdout and stderr together).
+    In process (cli.main, what ``python -m muscle_ros.cli`` runs); the same through a real
+    process in test_bad_overlay_through_a_process."""
+    from muscle_ros.cli import main
     overlay = tmp_path / "bad.yaml"
     overlay.write_text(text + "\n")
     for command in (["simulate", PRESET, "--overlay", overlay, "--out", tmp_path / "x.csv"],
                     ["reflex", PRESET, "--overlay", overlay, "--out", tmp_path / "r"],
                     ["up", PRESET, "--overlay", overlay]):
-        result = cli(command, ros_env)
-        assert result.returncode == 2, (command, result.stdout, result.stderr)
-        lines = result.stdout.strip().splitlines()              # stderr joined in
+        with pytest.raises(SystemExit) as exit_:
+            main(list(map(str, command)))
+        out, err = capsys.readouterr()
+        assert exit_.value.code == 2, (command, out, err)
+        lines = (out + err).strip().splitlines()
         assert len(lines) == 1 and message in lines[0], lines
+    assert not (tmp_path / "x.csv").exists() and not (tmp_path / "r").exists()
+
+
+def test_bad_overlay_through_a_process(tmp_path, ros_env):
+    """The three commands as processes (the three at once): exit 2, one line."""
+    overlay = tmp_path / "bad.yaml"
+    overlay.write_text("spinal: {ia_gian: 1.0}\n")
+    procs = [subprocess.Popen([sys.executable, "-m", "muscle_ros.cli", *map(str, command)],
+                              env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                              text=True)
+             for command in (["simulate", PRESET, "--overlay", overlay, "--out", tmp_path / "x"],
+                             ["reflex", PRESET, "--overlay", overlay, "--out", tmp_path / "r"],
+                             ["up", PRESET, "--overlay", overlay])]
+    for proc in procs:
+        out, _ = proc.communicate(timeout=120)
+        assert proc.returncode == 2, (proc.args, out)
+        lines = out.strip().splitlines()
+        assert len(lines) == 1 and "spinal.ia_gian: unknown key" in lines[0], lines
 
 
 @pytest.mark.ros
 def test_spinal_overlay_in_the_graph_equals_offline(tmp_path, ros_env):
     """The spinal overlay (1 kHz, conduction delays, a segment per muscle), stepped with a
-    process per node and recorded: α, descending α and force equal offline to the bit."""
-    config = write_config(tmp_path, duration=0.8, run={"rate_hz": 1000.0},
+    process per node and recorded: α, descending α and force equal offline to the bit.
+    0.3 s (300 ticks): the target steps at 0.1 s and the segment's α differs from the
+    descending one on 176 ticks, as many as the comparison needs."""
+    config = write_config(tmp_path, duration=0.3, run={"rate_hz": 1000.0},
                           cns={"targets": [[0.0, 0.0], [0.1, 0.05]]})
     bag = tmp_path / "bag"
     result = cli(["up", config, "--overlay", SPINAL, "--record", bag], run_env(ros_env, tmp_path))
@@ -277,7 +305,7 @@ def test_a_controller_of_your_own_drives_the_segments(tmp_path, spawn, ros_env):
     from graphtools import run_alpha_only_controller
     from muscle_ros.bag import read_bag
     from muscle_ros.graph.build import in_controller_slot
-    config = write_config(tmp_path, duration=0.5, run={"controller": "none", "rate_hz": 1000.0},
+    config = write_config(tmp_path, duration=0.25, run={"controller": "none", "rate_hz": 1000.0},
                           spinal={"enabled": True})
     bag, AlphaOnly = run_alpha_only_controller(spawn, run_env(ros_env, tmp_path), config,
                                                tmp_path)
