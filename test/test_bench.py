@@ -274,6 +274,13 @@ def test_tiny_stepped_measurement(tmp_path):
     assert not b.procs.children                           # every child stopped
 
 
+def test_the_committed_bench_json_meets_and_misses_by_its_own_numbers():
+    """docs/benchmarks.json (the run docs/benchmarks.md reports): every target's value, goal
+    and met are what bench.targets computes from the measurements stored beside them."""
+    res = json.loads((REPO / "docs/benchmarks.json").read_text())
+    assert res["targets"] and bench.targets(res) == res["targets"]
+
+
 @pytest.mark.slow
 def test_quick_bench_end_to_end(tmp_path, ros_env):
     out = tmp_path / "bench.json"
