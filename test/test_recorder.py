@@ -625,7 +625,7 @@ def test_bag_recover_of_a_missing_directory_is_one_line(tmp_path):
     assert proc.returncode == 2 and proc.stderr == f"error: no bag directory {tmp_path / 'nope'}\n"
 
 
-def test_plot_refuses_what_it_cannot_draw(tmp_path):
+def test_plot_refuses_what_it_cannot_draw(tmp_path, capsys):
     """A missing path, a CSV that is not simulate's, a bag without eye samples (a Ctrl-C
     before the first tick): one line, exit 2, no PNG."""
     store = get_typestore(Stores.ROS2_JAZZY)
@@ -633,13 +633,16 @@ def test_plot_refuses_what_it_cannot_draw(tmp_path):
     with BagWriter(empty, {'/eye/joint_states': store.types['sensor_msgs/msg/JointState'].__msgtype__}):
         pass
     (tmp_path / 'sweep.csv').write_text('cns.kp,rmse\n1,2\n')
+    from muscle_ros.cli import main
     cases = ((tmp_path / 'nope', 'no such bag directory or CSV'),
              (tmp_path / 'sweep.csv', 'no eye samples'), (empty, 'no eye samples'))
-    procs = [subprocess.Popen([sys.executable, '-m', 'muscle_ros.cli', 'plot', str(source),
-                               '--out', str(tmp_path / 'x.png')], stdout=subprocess.PIPE,
-                              stderr=subprocess.PIPE, text=True)
-             for source, _ in cases]                     # the three at once
-    for proc, (source, says) in zip(procs, cases):
-        _, stderr = proc.communicate(timeout=120)
-        assert proc.returncode == 2 and stderr.startswith(f'error: {source}: {says}'), stderr
+    for source, says in cases:                           # in process: what the CLI runs
+        with pytest.raises(SystemExit) as exit_:
+            main(['plot', str(source), '--out', str(tmp_path / 'x.png')])
+        _, stderr = capsys.readouterr()
+        assert exit_.value.code == 2 and stderr.startswith(f'error: {source}: {says}'), stderr
+    source, says = cases[2]                              # and once through a real process
+    proc = subprocess.run([sys.executable, '-m', 'muscle_ros.cli', 'plot', str(source),
+                           '--out', str(tmp_path / 'x.png')], capture_output=True, text=True)
+    assert proc.returncode == 2 and proc.stderr.startswith(f'error: {source}: {says}'), proc.stderr
     assert not (tmp_path / 'x.png').exists()

@@ -151,7 +151,7 @@ def test_unreachable_angles_are_a_config_error(human):
         build.cns_block(validate(data))
 
 
-def test_cli_saccades_and_simulate(tmp_path):
+def test_cli_saccades_and_simulate(tmp_path, capsys):
     out = tmp_path / "sac"
     done = subprocess.run(CLI + ["saccades", str(HUMAN), "--amplitudes", "5", "--out", str(out),
                                  "--rate", "5000"], capture_output=True, text=True, timeout=300)
@@ -160,12 +160,14 @@ def test_cli_saccades_and_simulate(tmp_path):
     assert report["saccades"][0]["amplitude_target_deg"] == 5.0 and report["all_pass"]
     assert (out / "main_sequence.png").stat().st_size > 0
     assert (out / "saccade_traces.png").stat().st_size > 0
-    bad = subprocess.run(CLI + ["saccades", str(HUMAN), "--amplitudes", "50", "--out",
-                                str(tmp_path / "x")], capture_output=True, text=True, timeout=60)
-    assert bad.returncode == 2 and "50° is outside" in bad.stderr
-    paper = subprocess.run(CLI + ["saccades", str(REPO / "config/oculomotor.yaml"), "--out",
-                                  str(tmp_path / "y")], capture_output=True, text=True, timeout=60)
-    assert paper.returncode == 2 and "needs saccade_generator" in paper.stderr
+    from muscle_ros.cli import main                          # the refusals in process
+    for argv, says in ((["saccades", str(HUMAN), "--amplitudes", "50", "--out",
+                         str(tmp_path / "x")], "50° is outside"),
+                       (["saccades", str(REPO / "config/oculomotor.yaml"), "--out",
+                         str(tmp_path / "y")], "needs saccade_generator")):
+        with pytest.raises(SystemExit) as exit_:
+            main(argv)
+        assert exit_.value.code == 2 and says in capsys.readouterr().err
     csv_path = tmp_path / "h.csv"
     sim = subprocess.run(CLI + ["simulate", str(HUMAN), "--duration", "0.4", "--out",
                                 str(csv_path)], capture_output=True, text=True, timeout=300)
