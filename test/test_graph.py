@@ -17,6 +17,7 @@ from muscle_ros.bag import message_counts, read_bag
 from muscle_ros.graph.blocks import muscle_topics
 
 SACCADE_TOLERANCE_RAD = 0.005     # |θ − θ*| at the end of the fixation (README)
+DURATION_S = 6.0                  # of the two stepped runs the module shares
 REALTIME_TOLERANCE_RAD = 0.005    # |θ_realtime − θ_offline| tick by tick (README)
 
 pytestmark = pytest.mark.ros
@@ -24,10 +25,11 @@ pytestmark = pytest.mark.ros
 
 @pytest.fixture(scope="module")
 def stepped_bags(tmp_path_factory, ros_test_environment):
-    """Two stepped runs of the same config (process layout) and the offline CSV."""
+    """Two stepped runs of the same config (process layout) and the offline CSV. 6 s: the
+    saccade to 0.05 rad at 0.5 s has settled to 0.0482 rad by then (0.0483 at 8 s)."""
     ros_env = make_ros_env()
     tmp = tmp_path_factory.mktemp("stepped")
-    config = write_config(tmp, duration=8.0)
+    config = write_config(tmp, duration=DURATION_S)
     bags = []
     for i in range(2):
         bag = tmp / f"bag{i}"
@@ -53,10 +55,10 @@ def test_bag_has_every_topic_and_opens_with_mcap(stepped_bags):
     counts = message_counts(bag)
     assert set(counts) == expected
     ticks = counts[EYE]
-    assert ticks == 8.0 * 200 + 1
+    assert ticks == DURATION_S * 200 + 1
     assert all(n == ticks for t, n in counts.items() if t != "/clock"), counts  # nothing lost
     clock = [m.clock.sec + m.clock.nanosec * 1e-9 for _, m in read_bag(bag, ["/clock"])["/clock"]]
-    assert clock[0] >= 0 and np.all(np.diff(clock) > 0) and clock[-1] == 8.0   # released sim time
+    assert clock[0] >= 0 and np.all(np.diff(clock) > 0) and clock[-1] == DURATION_S   # released sim
     assert mcap_counts(bag) == counts
 
 
@@ -183,7 +185,7 @@ def test_plot_reads_a_bag_and_a_csv(stepped_bags, tmp_path):
     config, (bag, _), _ = stepped_bags
     from_bag, from_csv = load_series(bag), load_series(config.parent / "offline.csv")
     t, theta = from_bag["theta"]
-    assert len(theta) == 8 * 200 + 1 and np.allclose(t, np.arange(len(theta)) * 0.005)
+    assert len(theta) == DURATION_S * 200 + 1 and np.allclose(t, np.arange(len(theta)) * 0.005)
     for key in ("theta", "medial_rectus_alpha", "medial_rectus_F", "lateral_rectus_ii"):
         assert np.array_equal(from_bag[key][1], from_csv[key][1])      # stepped = offline
         assert np.allclose(from_bag[key][0], from_csv[key][0])
