@@ -274,6 +274,13 @@ def test_tiny_stepped_measurement(tmp_path):
     assert not b.procs.children                           # every child stopped
 
 
+def test_the_committed_bench_json_meets_and_misses_by_its_own_numbers():
+    """docs/benchmarks.json (the run docs/benchmarks.md reports): every target's value, goal
+    and met are what bench.targets computes from the measurements stored beside them."""
+    res = json.loads((REPO / "docs/benchmarks.json").read_text())
+    assert res["targets"] and bench.targets(res) == res["targets"]
+
+
 @pytest.mark.slow
 def test_quick_bench_end_to_end(tmp_path, ros_env):
     out = tmp_path / "bench.json"
@@ -308,7 +315,11 @@ def test_quick_bench_end_to_end(tmp_path, ros_env):
     names = {t["target"] for t in res["targets"]}
     assert "realtime at 1 kHz: graph ≥ 0.95× events ring and ≥ 950 Hz" in names
     assert "stepped, processes: step ≤ 1.25× events barrier" in names
-    assert all(t["met"] in (True, False) for t in res["targets"])
+    # every "met" is the comparison of the numbers written beside it (JSON round trip)
+    assert bench.targets(res) == res["targets"]
+    by_name = {t["target"]: t["met"] for t in res["targets"]}
+    assert by_name["stepped, processes: step ≤ 1.25× events barrier"] == (
+        st["step_ms_multiprocess"] <= 1.25 * st["bare_events_step_ms_multiprocess"])
     sc = res["scaling"]
     assert len(sc["offline_step_us"]) == len(sc["muscles"])
     for layout, row in sc["layouts"].items():

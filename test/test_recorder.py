@@ -625,7 +625,7 @@ def test_bag_recover_of_a_missing_directory_is_one_line(tmp_path):
     assert proc.returncode == 2 and proc.stderr == f"error: no bag directory {tmp_path / 'nope'}\n"
 
 
-def test_plot_refuses_what_it_cannot_draw(tmp_path):
+def test_plot_refuses_what_it_cannot_draw(tmp_path, capsys):
     """A missing path, a CSV that is not simulate's, a bag without eye samples (a Ctrl-C
     before the first tick): one line, exit 2, no PNG."""
     store = get_typestore(Stores.ROS2_JAZZY)
@@ -633,9 +633,16 @@ def test_plot_refuses_what_it_cannot_draw(tmp_path):
     with BagWriter(empty, {'/eye/joint_states': store.types['sensor_msgs/msg/JointState'].__msgtype__}):
         pass
     (tmp_path / 'sweep.csv').write_text('cns.kp,rmse\n1,2\n')
-    for source, says in ((tmp_path / 'nope', 'no such bag directory or CSV'),
-                         (tmp_path / 'sweep.csv', 'no eye samples'), (empty, 'no eye samples')):
-        proc = subprocess.run([sys.executable, '-m', 'muscle_ros.cli', 'plot', str(source),
-                               '--out', str(tmp_path / 'x.png')], capture_output=True, text=True)
-        assert proc.returncode == 2 and proc.stderr.startswith(f'error: {source}: {says}'), proc.stderr
+    from muscle_ros.cli import main
+    cases = ((tmp_path / 'nope', 'no such bag directory or CSV'),
+             (tmp_path / 'sweep.csv', 'no eye samples'), (empty, 'no eye samples'))
+    for source, says in cases:                           # in process: what the CLI runs
+        with pytest.raises(SystemExit) as exit_:
+            main(['plot', str(source), '--out', str(tmp_path / 'x.png')])
+        _, stderr = capsys.readouterr()
+        assert exit_.value.code == 2 and stderr.startswith(f'error: {source}: {says}'), stderr
+    source, says = cases[2]                              # and once through a real process
+    proc = subprocess.run([sys.executable, '-m', 'muscle_ros.cli', 'plot', str(source),
+                           '--out', str(tmp_path / 'x.png')], capture_output=True, text=True)
+    assert proc.returncode == 2 and proc.stderr.startswith(f'error: {source}: {says}'), proc.stderr
     assert not (tmp_path / 'x.png').exists()

@@ -124,13 +124,15 @@ def test_pulse_exceeds_120_pps_and_antagonist_pauses(human):
 
 def test_spindle_calibration_corrects_a_model_mismatch(human):
     """The real muscles 15 % stronger than the CNS's internal model: the step alone leaves
-    a fixation error; the spindle calibration removes it within seconds."""
+    a fixation error; the spindle calibration removes it within seconds. Without it the
+    error is constant from 2 s on (0.306° at 2, 3 … 8 s): 3 s of that run suffice."""
     data = human.as_dict()
     data["cns"]["targets"] = [[0.0, 0.0], [0.05, math.radians(10.0)]]
-    data["run"].update(duration_s=8.0, rate_hz=5000.0)
+    data["run"]["rate_hz"] = 5000.0
     errors = {}
-    for gain in (0.0, 0.5):
+    for gain, duration in ((0.0, 3.0), (0.5, 8.0)):
         data["cns"]["calibration_gain"] = gain
+        data["run"]["duration_s"] = duration
         model = validate(copy.deepcopy(data))
         plant = copy.deepcopy(data)
         for m in plant["muscles"]:
@@ -191,7 +193,7 @@ def test_unreachable_angles_are_a_config_error(human):
         build.cns_block(validate(data))
 
 
-def test_cli_saccades_and_simulate(tmp_path):
+def test_cli_saccades_and_simulate(tmp_path, capsys):
     out = tmp_path / "sac"
     done = subprocess.run(CLI + ["saccades", str(HUMAN), "--amplitudes", "5", "--out", str(out),
                                  "--rate", "5000"], capture_output=True, text=True, timeout=300)
@@ -200,12 +202,14 @@ def test_cli_saccades_and_simulate(tmp_path):
     assert report["saccades"][0]["amplitude_target_deg"] == 5.0 and report["all_pass"]
     assert (out / "main_sequence.png").stat().st_size > 0
     assert (out / "saccade_traces.png").stat().st_size > 0
-    bad = subprocess.run(CLI + ["saccades", str(HUMAN), "--amplitudes", "50", "--out",
-                                str(tmp_path / "x")], capture_output=True, text=True, timeout=60)
-    assert bad.returncode == 2 and "50° is outside" in bad.stderr
-    paper = subprocess.run(CLI + ["saccades", str(REPO / "config/oculomotor.yaml"), "--out",
-                                  str(tmp_path / "y")], capture_output=True, text=True, timeout=60)
-    assert paper.returncode == 2 and "needs saccade_generator" in paper.stderr
+    from muscle_ros.cli import main                          # the refusals in process
+    for argv, says in ((["saccades", str(HUMAN), "--amplitudes", "50", "--out",
+                         str(tmp_path / "x")], "50° is outside"),
+                       (["saccades", str(REPO / "config/oculomotor.yaml"), "--out",
+                         str(tmp_path / "y")], "needs saccade_generator")):
+        with pytest.raises(SystemExit) as exit_:
+            main(argv)
+        assert exit_.value.code == 2 and says in capsys.readouterr().err
     csv_path = tmp_path / "h.csv"
     sim = subprocess.run(CLI + ["simulate", str(HUMAN), "--duration", "0.4", "--out",
                                 str(csv_path)], capture_output=True, text=True, timeout=300)
