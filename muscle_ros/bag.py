@@ -498,6 +498,11 @@ def _custom_data(path: Path) -> dict | None:
     return None
 
 
+def custom_data(bag_dir: str | os.PathLike) -> dict:
+    """The bag's ``custom_data`` (the recorder's ``--custom-data`` notes), {} if none."""
+    return _custom_data(Path(bag_dir)) or {}
+
+
 def recover(bag_dir: str | os.PathLike) -> dict:
     """Make a crashed recording readable; see the module docstring.
 

@@ -233,6 +233,9 @@ def commands(topology: Topology, config_path: Path, record: Path | None,
                        topology.topic(RECORDING_TOPIC), "--custom-data",
                        f"muscle_ros.mode={config.run['mode']}", "--custom-data",
                        f"muscle_ros.rate_hz={config.run['rate_hz']:g}")
+        if topology.multirate:                  # which topics carry a message per n ticks
+            argv += ["--custom-data", "muscle_ros.tick_ratio=" + json.dumps(
+                {t: topology.every(t) for t in topology.types() if topology.every(t) != 1})]
         if config.run["mode"] == "stepped":
             topics[f"{topology.namespace}{CLOCK_TOPIC}"] = "rosgraph_msgs/msg/Clock"   # the ticks
             argv += ["--custom-data", f"muscle_ros.replay={STEPPED_REPLAY}"]
@@ -314,11 +317,14 @@ class Relay:
                     self.log(f"  t = {p['sim_s']:.1f} of {duration_s:g} s{speed}")
 
 
-def reconcile(mode: str, summary, reports: list, recorded: dict | None, interrupted: bool):
+def reconcile(mode: str, summary, reports: list, recorded: dict | None, interrupted: bool,
+              every=None):
     """What the run's reports and the bag say together → (lines to print, exit code).
 
     Stepped: a message a node published and the bag lacks is an error; realtime: the
-    drops are reported. Messages from publishers outside the graph are counted apart."""
+    drops are reported. Messages from publishers outside the graph are counted apart.
+    ``every``: topic → its publisher's tick ratio n (``Topology.every``), whose topic
+    carries one message per n ticks."""
     lines, code = [], 0
     bad = {r["node"]: handled for r in reports
            if (handled := {k: v for k, v in {**r["counters"], "malformed": r["malformed"]}.items()
@@ -357,8 +363,9 @@ def reconcile(mode: str, summary, reports: list, recorded: dict | None, interrup
         lines.append(f"error: stepped run lost messages: {missing}")
         code = 1
     elif summary and mode == "stepped" and not interrupted and not summary.get("error"):
-        lost = {t: summary["ticks"] - recorded.get(t, 0) for t in published
-                if recorded.get(t, 0) < summary["ticks"]}
+        due = {t: -(-summary["ticks"] // (every or {}).get(t, 1)) for t in published}
+        lost = {t: due[t] - recorded.get(t, 0) for t in published
+                if recorded.get(t, 0) < due[t]}
         if lost:
             lines.append(f"error: messages missing from the bag: {lost}")
             code = 1
@@ -482,7 +489,7 @@ def up(config_path=None, record=None, log=_print, ros_args=(), keep_logs=False,
         log(f"bag: {report['bag']} ({sum(report['counts'].values())} messages)")
         recorded = report["counts"]
     lines, code = reconcile(config.run["mode"], conductor.json_line(), reports, recorded,
-                            bool(stop_requested))
+                            bool(stop_requested), {t: topology.every(t) for t in topology.types()})
     for line in lines:
         log(line)
     if keep_logs or code:

@@ -49,8 +49,9 @@ def _simulate(args):
     from .graph.topology import Topology
     config = resolve(args.config, args.overlays, duration=args.duration, rate=args.rate,
                      offline=True)
-    blocks = [n.block for n in Topology(config).nodes]   # the saccade generator checks its plant here
-    trace = run(blocks, config.steps, config.dt)
+    nodes = Topology(config).nodes          # the saccade generator checks its plant here
+    trace = run([n.block for n in nodes], config.steps, config.dt,
+                ratios={n.name: n.tick_ratio for n in nodes})
     path = write_csv(trace, [m["name"] for m in config.muscles], config.dt, args.out)
     print(f"wrote {path} ({config.steps + 1} rows)")
     return 0

@@ -212,23 +212,34 @@ def check_rate(config: Config) -> None:
     _, kappa, b = initial_linearization(config)
     e = config.eye
     limit = explicit_rate_limit(e["inertia"], e["damping"], e["stiffness"], kappa, b)
-    rate = config.run["rate_hz"]
+    rate, key = _eye_rate(config)
     if rate < limit:
-        raise ConfigError(f"{config.source}: run.rate_hz: {rate:g} Hz is below the {limit:.0f} Hz "
+        raise ConfigError(f"{config.source}: {key}: {rate:g} Hz is below the {limit:.0f} Hz "
                           f"that eye.coupling explicit needs to be stable with these muscles "
                           f"(their stiffness and viscosity at the initial state act one tick "
                           f"late); use eye.coupling: impedance or a higher rate "
                           f"(docs/numerics.md)")
 
 
+def _eye_rate(config: Config) -> tuple:
+    """(the rate the eye steps at, the key that sets it): ``run.rate_hz``, divided by the
+    eye's ``run.tick_ratio`` if it has one (docs/running.md § Multi-rate)."""
+    from .topology import tick_ratio
+    ratio = tick_ratio(config, "eye", "eye")
+    rate = config.run["rate_hz"]
+    if ratio == 1:
+        return rate, "run.rate_hz"
+    return rate / ratio, f"run.rate_hz / run.tick_ratio.eye ({rate:g} / {ratio})"
+
+
 def coarse_rate(config: Config) -> list:
     """One line if ``eye.coupling: impedance`` runs below IMPEDANCE_RATE_HZ, its measured
     accuracy bound, with a muscle that has ``activation`` or ``force_velocity``."""
     names = [m["name"] for m in config.muscles if m["activation"] or m["force_velocity"]]
-    rate = config.run["rate_hz"]
+    rate, key = _eye_rate(config)
     if config.eye["coupling"] != "impedance" or not names or rate >= IMPEDANCE_RATE_HZ:
         return []
-    return [f"run.rate_hz {rate:g} with eye.coupling impedance and muscle dynamics "
+    return [f"{key} {rate:g} with eye.coupling impedance and muscle dynamics "
             f"({', '.join(names)}): measured within 3 % of peak velocity and 0.1° of final "
             f"position of 40 kHz down to {IMPEDANCE_RATE_HZ:g} Hz, not below "
             f"(docs/numerics.md)"]

@@ -58,8 +58,9 @@ class NodeKind:
     next to each other run muscle by muscle); ``columns``: offline CSV column → relative
     topic (``{m}``: the muscle), written when the run has the topic; ``executable``: whether
     ``ros2 run muscle_ros <name>`` runs it (the target runs in the conductor's process);
-    ``tick_ratio``: ticks of ``run.rate_hz`` per step of its block (every kind steps every
-    tick today; kept for the issue on neural time)."""
+    ``tick_ratio``: ticks of ``run.rate_hz`` per step of its block, the default of its
+    nodes (``run.tick_ratio`` names a node to give it another; docs/running.md §
+    Multi-rate)."""
 
     name: str
     build: Callable
@@ -70,6 +71,12 @@ class NodeKind:
     executable: bool = True
     columns: Mapping[str, str] = field(default_factory=dict)
     tick_ratio: int = 1
+
+    def __post_init__(self):
+        if isinstance(self.tick_ratio, bool) or not isinstance(self.tick_ratio, int) \
+                or self.tick_ratio < 1:
+            raise ValueError(f"node kind {self.name!r}: tick_ratio {self.tick_ratio!r} is not "
+                             f"a whole number >= 1")
 
     def make(self, config, muscle: str | None = None):
         """The block of one node of this kind, checked against :class:`Block`."""

@@ -67,6 +67,10 @@ RUN = {
     "groups": Field(dict, {}, "", "layout `groups`: process name → the nodes it runs, by "
                     "node name (`{left: [medial_rectus, medial_rectus_spindle]}`); the "
                     "conductor and the target keep their own process"),
+    "tick_ratio": Field(dict, {}, "ticks", "multi-rate: node name → n, a whole number ≥ 1: "
+                        "the node steps (by n·dt) and publishes at every n-th tick only, its "
+                        "readers hold its last message (`{cns: 2}`: the controller at "
+                        "rate_hz/2; docs/running.md § Multi-rate)"),
     "controller": Field(str, "cns", "", "the controller slot: `cns` (ours), an executable "
                         "(a path, a name on PATH, or `package/executable` from the ament index), "
                         "or `none` to leave the slot to a node you start"),
@@ -426,6 +430,22 @@ def _check_groups(run: dict) -> None:
             seen[node] = group
 
 
+def _check_tick_ratio(run: dict) -> None:
+    """``run.tick_ratio``: node names → whole numbers ≥ 1 (a float like ``2.0`` becomes 2).
+    Whether each name is a node of the graph is the topology's check, which knows them."""
+    ratios = {}
+    for name, n in run["tick_ratio"].items():
+        if not isinstance(name, str) or not name.isidentifier():
+            raise ConfigError(f"run.tick_ratio: node name {name!r} is not an identifier")
+        whole = (isinstance(n, int) or (isinstance(n, float) and n.is_integer())) \
+            and not isinstance(n, bool)
+        if not whole or n < 1:
+            raise ConfigError(f"run.tick_ratio.{name}: {n!r} is not a whole number >= 1 of "
+                              f"ticks (the node steps every n-th tick of run.rate_hz)")
+        ratios[name] = int(n)
+    run["tick_ratio"] = ratios
+
+
 def validate(data: dict, source: str = "<dict>") -> Config:
     """Validate a parsed YAML mapping; raise :class:`ConfigError` naming ``source`` and key."""
     try:
@@ -445,6 +465,7 @@ def validate(data: dict, source: str = "<dict>") -> Config:
         _check_saccade_targets(sections["cns"])
         _check_stretch(sections["stretch"], names)
         _check_groups(sections["run"])
+        _check_tick_ratio(sections["run"])
         return Config(**sections, source=source)
     except ConfigError as err:
         raise ConfigError(f"{source}: {err}") from None

@@ -4,6 +4,12 @@ Tick 0 publishes every block's initial outputs; tick k ≥ 1 steps every block o
 messages of tick k − 1 (see :mod:`muscle_ros.graph.blocks`); an optional input that no block
 publishes reads its default, as in the graph. The trace holds, per topic,
 the value published at every tick — what a stepped ROS run records in its bag.
+
+Multi-rate (``run.tick_ratio``, docs/running.md § Multi-rate): a block of ratio n steps
+only at the ticks k ≡ 0 (mod n), by n·dt, on the last message of each input published
+before tick k; between its ticks its topics hold their last value (a zero-order hold).
+Its trace holds that held value at every tick; the bag holds its messages only, one per
+n ticks.
 """
 from __future__ import annotations
 
@@ -14,10 +20,14 @@ from .blocks import TARGET_TOPIC, eye_topic, muscle_topics
 from .kinds import kinds
 
 
-def run(blocks, steps: int, dt: float, topics=None) -> dict:
+def run(blocks, steps: int, dt: float, topics=None, ratios=None) -> dict:
     """Run ``steps`` ticks after tick 0 → {topic: [value at tick 0..steps]}, for every
-    topic or only ``topics``. Blocks built on a batch of configurations (``muscle-ros
-    sweep``) step arrays: each value is then one array of shape (B,) per tick."""
+    topic or only ``topics``; ``ratios``: block name → tick ratio (module doc; default 1).
+    Blocks built on a batch of configurations (``muscle-ros sweep``) step arrays: each
+    value is then one array of shape (B,) per tick."""
+    every = [(ratios or {}).get(b.name, 1) for b in blocks]
+    if any(n != 1 for n in every):
+        return _run_multirate(blocks, steps, dt, topics, every)
     states = [b.initial_state() for b in blocks]
     bus = {}
     for b, s in zip(blocks, states):
@@ -48,6 +58,36 @@ def run(blocks, steps: int, dt: float, topics=None) -> dict:
     return trace
 
 
+def _run_multirate(blocks, steps: int, dt: float, topics, every: list) -> dict:
+    """:func:`run` with block i stepping at the ticks k ≡ 0 (mod every[i]) by every[i]·dt;
+    the bus holds every topic's last message (zero-order hold)."""
+    states = [b.initial_state() for b in blocks]
+    bus = {}
+    for b, s in zip(blocks, states):
+        for key, value in b.initial_outputs(s).items():
+            bus[b.outputs[key].topic] = value
+    trace = {topic: [value] for topic, value in bus.items() if topics is None or topic in topics}
+    for b in blocks:
+        required = [p.topic for p in b.inputs.values() if p.topic not in bus and p.default is None]
+        if required:
+            raise ValueError(f"{b.name}: no block publishes {', '.join(required)}")
+    wiring = [[(key, port.topic if port.topic in bus else None, port.default)
+               for key, port in b.inputs.items()] for b in blocks]
+    for k in range(1, steps + 1):
+        published = {}
+        for i, b in enumerate(blocks):
+            if k % every[i]:
+                continue
+            inputs = {key: bus[topic] if topic else default for key, topic, default in wiring[i]}
+            states[i], out = b.step(states[i], inputs, dt * every[i])
+            for key, port in b.outputs.items():
+                published[port.topic] = out[key]
+        bus.update(published)                  # after every block read tick k − 1's bus
+        for topic, values in trace.items():
+            values.append(bus[topic])
+    return trace
+
+
 def _optional(trace: dict, muscles) -> list:
     """(column, topic) of every optional column the trace has, after the fixed ones: the
     ``columns`` of the kind records (graph/kinds.py), per muscle then the others."""
@@ -61,7 +101,9 @@ def _optional(trace: dict, muscles) -> list:
 def run_config(config) -> dict:
     """:func:`run` of the topology's blocks for the config's duration and rate."""
     from .topology import Topology
-    return run([n.block for n in Topology(config).nodes], config.steps, config.dt)
+    nodes = Topology(config).nodes
+    return run([n.block for n in nodes], config.steps, config.dt,
+               ratios={n.name: n.tick_ratio for n in nodes})
 
 
 def columns(muscles, trace=None) -> list:

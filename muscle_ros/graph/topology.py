@@ -9,10 +9,10 @@ Topic names here are absolute: ``run.namespace`` + the blocks' relative names.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from .blocks import JOINT
-from .kinds import kinds
+from .kinds import kind, kinds
 from .schema import Config, ConfigError
 
 MESSAGE_TYPES = {JOINT: "sensor_msgs/msg/JointState"}
@@ -31,17 +31,41 @@ RESERVED_PROCESSES = ("conductor", "graph", "recorder", CONTROLLER)
 
 @dataclass(frozen=True)
 class NodeSpec:
-    """One node of the graph: ROS name, kind (its executable), block, muscle, process."""
+    """One node of the graph: ROS name, kind (its executable), block, muscle, process, and
+    its tick ratio n (it steps and publishes at the ticks k ≡ 0 mod n)."""
 
     name: str
     kind: str
     block: object
     muscle: str | None
     process: str
+    tick_ratio: int = 1
 
 
 def message_type(kind: str) -> str:
     return MESSAGE_TYPES.get(kind, SCALAR_TYPE)
+
+
+def tick_ratio(config: Config, name: str, kind_name: str) -> int:
+    """The tick ratio of node ``name`` of kind ``kind_name``: ``run.tick_ratio``'s, else its
+    kind record's (1 for every built-in kind)."""
+    return config.run["tick_ratio"].get(name, kind(kind_name).tick_ratio)
+
+
+def node_config(config: Config, ratio: int) -> Config:
+    """The config a node of tick ratio ``ratio`` is built from: ``run.rate_hz`` / ratio, so
+    that its block's dt and the delays it counts in ticks are its own (ratio 1: ``config``)."""
+    if ratio == 1:
+        return config
+    return replace(config, run={**config.run, "rate_hz": config.run["rate_hz"] / ratio})
+
+
+def make_block(record, config: Config, muscle: str | None = None) -> tuple:
+    """(block, tick ratio) of one node of kind ``record``: built on :func:`node_config` of
+    its ratio, which ``run.tick_ratio`` gives by the block's (node's) name."""
+    block = record.make(config, muscle)
+    ratio = tick_ratio(config, block.name, record.name)
+    return (record.make(node_config(config, ratio), muscle) if ratio != 1 else block), ratio
 
 
 def node_kinds(config: Config) -> list:
@@ -69,20 +93,18 @@ class Topology:
         self.config = config
         self.namespace = config.run["namespace"].rstrip("/")
         layout = config.run["layout"]
-        built = []
-        for kind, muscle in node_kinds(config):
-            if kind.tick_ratio != 1:
-                raise ConfigError(f"node kind {kind.name!r}: tick_ratio {kind.tick_ratio}: "
-                                  f"every block steps once per tick (1) today")
-            built.append((kind.name, muscle, kind.make(config, muscle)))
-        names = [block.name for _, _, block in built]
+        built = [(record.name, muscle, *make_block(record, config, muscle))
+                 for record, muscle in node_kinds(config)]
+        names = [block.name for _, _, block, _ in built]
         self._check_names(config, names)
+        self._check_ratios(config, names)
         group_of = self._groups(config, names)
         self.nodes = []
-        for kind, muscle, block in built:
-            process = ("graph" if layout == "single" else "conductor" if kind == "target"
+        for kind_name, muscle, block, ratio in built:
+            process = ("graph" if layout == "single" else "conductor" if kind_name == "target"
                        else group_of.get(block.name, block.name))
-            self.nodes.append(NodeSpec(block.name, kind, block, muscle, process))
+            self.nodes.append(NodeSpec(block.name, kind_name, block, muscle, process, ratio))
+        self.controller_ratio = tick_ratio(config, CONTROLLER, CONTROLLER)
         self.publisher = {self.topic(p.topic): n.name for n in self.nodes
                           for p in n.block.outputs.values()}
         self.readers = {}
@@ -102,6 +124,16 @@ class Topology:
                     f"{config.source}: muscles: the node name {name!r} would be taken twice "
                     f"(node names: {', '.join(names)}; the bring-up's own processes: "
                     f"{', '.join(own)}): rename the muscle")
+
+    @staticmethod
+    def _check_ratios(config: Config, names: list) -> None:
+        """ConfigError for a ``run.tick_ratio`` name that is no node of the graph (the
+        controller slot is one, ours or not)."""
+        known = list(dict.fromkeys([*names, CONTROLLER]))
+        for name in config.run["tick_ratio"]:
+            if name not in known:
+                raise ConfigError(f"{config.source}: run.tick_ratio.{name}: unknown node "
+                                  f"{name!r} (the graph's nodes: {', '.join(known)})")
 
     @staticmethod
     def _groups(config: Config, names: list) -> dict:
@@ -139,6 +171,19 @@ class Topology:
         for n in self.nodes:
             out.setdefault(n.process, []).append(n)
         return out
+
+    @property
+    def multirate(self) -> bool:
+        """Whether a node (or the controller slot) steps at another ratio than 1."""
+        return self.controller_ratio != 1 or any(n.tick_ratio != 1 for n in self.nodes)
+
+    def every(self, topic: str) -> int:
+        """The tick ratio of the publisher of ``topic`` (absolute): it carries one message
+        at every such tick (0, n, 2n, …). A topic read from the controller slot when it is
+        not ours: the slot's (``run.tick_ratio.cns``); one nobody publishes: 1."""
+        if topic in self.publisher:
+            return self.node(self.publisher[topic]).tick_ratio
+        return self.controller_ratio if topic in self.controller_topics() else 1
 
     def types(self) -> dict:
         """Every topic the graph carries (published or read) → message type."""

@@ -9,10 +9,15 @@ reads (:mod:`.parameters`). Topics are relative to the node's namespace.
   arrived on every input (one FIFO per input: each topic carries exactly one message per
   tick, reliable and in order). Outputs are stamped with sim time k·dt, so the run equals
   the offline simulator's to the bit.
+  A node of tick ratio n (``run.tick_ratio``, docs/running.md § Multi-rate) steps and
+  publishes at the ticks k ≡ 0 (mod n) only, by n·dt; every reader takes, at its tick k,
+  the last message published before k on each input (a publisher of ratio p: the one of
+  tick p·⌊(k − 1)/p⌋), holding it between the publisher's ticks, as offline.
 * **realtime** — a wall-clock timer steps the block on the latest value of every input
   (zero-order hold); until every required input has arrived it publishes its initial
   outputs. An input that stops arriving keeps its last value and is named in a warning
-  after ``SILENT_S`` (and again when it resumes). Stamps are wall time. No /clock.
+  after ``SILENT_S`` (and again when it resumes). Stamps are wall time. No /clock. A node
+  of tick ratio n has its timer at rate/n and steps by n·dt.
 
 An optional input (a port with a default) that has no publisher reads its default.
 
@@ -51,7 +56,8 @@ from ..graph.blocks import JOINT, ImpedanceSample, JointSample
 from ..graph.build import build, in_controller_slot
 from ..graph.kinds import check_block, kinds
 from ..graph.kinds import kind as kind_record
-from ..graph.topology import CLOCK_TOPIC, CONTROLLER, READY_TOPIC, START_TOPIC, Topology
+from ..graph.topology import (CLOCK_TOPIC, CONTROLLER, READY_TOPIC, START_TOPIC, Topology,
+                              make_block, node_config, tick_ratio)
 from . import parameters
 from .common import spin
 
@@ -170,13 +176,14 @@ class BlockNode(Node):
         overrides = [Parameter("muscle", value=muscle)] if muscle else []
         super().__init__(name or kind, parameter_overrides=overrides)
         self.kind = kind
-        self._build = ((lambda config: _checked(in_controller_slot(config, builder(config))))
-                       if builder else (lambda config: build(kind, config, self.muscle)))
+        self._build = (self._controller_builder(builder) if builder else
+                       (lambda config: make_block(kind_record(kind), config, self.muscle)[0]))
         self.config, self.muscle = parameters.declare(self, kind, keys)
         self.conducted = _flag(self, "conducted", "wait for the bring-up's conductor")
         expect_recorder = _flag(self, "expect_recorder", "conducted: wait for the recorder too")
         self.block = self._find_block(topology, builder is None)
         self.mode, self.dt = self.config.run["mode"], self.config.dt
+        self.every, self._every_input = self._ratios(builder is not None)
         if self.mode == "stepped" and not self.get_parameter("use_sim_time").value:
             self.set_parameters([Parameter("use_sim_time", value=True)])
         self.add_on_set_parameters_callback(parameters.on_set(self, kind, self.muscle, keys))
@@ -225,6 +232,30 @@ class BlockNode(Node):
             if self.mode == "realtime":
                 self._start(connected=None)
         self._wait_timer = self.create_timer(WAIT_LOG_S, self._log_waiting, clock=steady())
+
+    @staticmethod
+    def _controller_builder(builder):
+        """A controller of your own's block, built on the config of the slot's tick ratio."""
+        def build_block(config):
+            own = node_config(config, tick_ratio(config, CONTROLLER, CONTROLLER))
+            return _checked(in_controller_slot(own, builder(own)))
+        return build_block
+
+    def _ratios(self, controller: bool) -> tuple:
+        """(this node's tick ratio, {input key: its publisher's tick ratio} or None when
+        every node of the graph ticks every tick, :meth:`_advance`'s one message a tick)."""
+        name = CONTROLLER if controller else self.block.name
+        topology = self.topology
+        if topology is None or topology.config != self.config:
+            if not self.config.run["tick_ratio"] and all(k.tick_ratio == 1 for k in kinds()):
+                return 1, None
+            topology = Topology(self.config)
+        if not topology.multirate:
+            return 1, None
+        self._base = dict.fromkeys(self.block.inputs, 0)   # the tick index of each queue's head
+        return (tick_ratio(self.config, name, self.kind),
+                {key: topology.every(self.resolve_topic_name(port.topic))
+                 for key, port in self.block.inputs.items()})
 
     def _find_block(self, topology, ours: bool):
         """This node's block. Alone: built from the config. Conducted: the peers' ports are
@@ -276,7 +307,7 @@ class BlockNode(Node):
                 self.get_logger().info(f"{topic}: no publisher, reading {port.default}")
         self.started = True
         if self.mode == "realtime":
-            self._step_timer = self.create_timer(self.dt, self._on_timer)
+            self._step_timer = self.create_timer(self.dt * self.every, self._on_timer)
             self._silence_timer = self.create_timer(SILENT_S / 5, self._check_silent,
                                                     clock=steady())
             if self.conducted:              # the conductor's run.duration_s, from the start
@@ -300,6 +331,8 @@ class BlockNode(Node):
             return [self.block.inputs[k].topic for k in self._inbox if k not in self._latest]
         if self.tick > self._released:
             return [f"{CLOCK_TOPIC} to release tick {self.tick}"]
+        if self._every_input is not None:
+            return [self.block.inputs[k].topic for k in self._missing(self.tick)]
         return [self.block.inputs[k].topic for k, q in self._inbox.items() if self.tick and not q]
 
     def _log_waiting(self):
@@ -377,6 +410,9 @@ class BlockNode(Node):
     def _advance(self):
         if not self.started:
             return
+        if self._every_input is not None:
+            self._advance_multirate()
+            return
         while self.tick <= self._released and (self.tick == 0 or all(self._inbox.values())):
             if self.tick == 0:
                 outputs = self.block.initial_outputs(self.state)
@@ -386,6 +422,35 @@ class BlockNode(Node):
                 self.state, outputs = self.block.step(self.state, inputs, self.dt)
             self._publish(outputs, sim_stamp(self.tick, self.dt))
             self.tick += 1
+
+    def _advance_multirate(self):
+        """:meth:`_advance` when a node ticks every n-th tick (module doc): this node steps
+        at its own ticks by n·dt on the last message of each input published before."""
+        while self.tick <= self._released:
+            k = self.tick
+            if k % self.every:                              # not one of this node's ticks
+                self.tick += 1
+                continue
+            if k == 0:
+                outputs = self.block.initial_outputs(self.state)
+            else:
+                if self._missing(k):
+                    return
+                inputs = dict(self._fixed)
+                for key, queue in self._inbox.items():
+                    wanted = (k - 1) // self._every_input[key]      # its message index
+                    for _ in range(wanted - self._base[key]):
+                        queue.popleft()
+                    self._base[key] = wanted
+                    inputs[key] = queue[0]
+                self.state, outputs = self.block.step(self.state, inputs, self.dt * self.every)
+            self._publish(outputs, sim_stamp(k, self.dt))
+            self.tick += 1
+
+    def _missing(self, k: int) -> list:
+        """Multi-rate, stepped: the inputs whose message for tick k has not arrived."""
+        return [key for key, queue in self._inbox.items()
+                if len(queue) <= (k - 1) // self._every_input[key] - self._base[key]]
 
     def _check_silent(self):
         """Realtime: name every input that has not arrived for SILENT_S (held)."""
@@ -399,7 +464,8 @@ class BlockNode(Node):
 
     def _on_timer(self):
         if self.tick and len(self._latest) == len(self.block.inputs):
-            self.state, outputs = self.block.step(self.state, dict(self._latest), self.dt)
+            self.state, outputs = self.block.step(self.state, dict(self._latest),
+                                                  self.dt * self.every)
         else:
             outputs = self.block.initial_outputs(self.state)
         self._publish(outputs, self.get_clock().now().to_msg())
@@ -442,10 +508,11 @@ class BlockNode(Node):
         ticks per wall second from the first publish to the last."""
         counters = getattr(self.state, "counters", None)
         span = (self._last_publish - self._first_publish) if self.tick > 1 else 0.0
+        sent = self.tick if self.mode == "realtime" else -(-self.tick // self.every)
         return {"node": self.get_name(),
                 "counters": counters._asdict() if counters is not None else {},
                 "malformed": self.malformed,
-                "published": {pub.topic_name: self.tick for _, pub in self._pubs.values()},
+                "published": {pub.topic_name: sent for _, pub in self._pubs.values()},
                 "parameters_set": self.parameters_set,
                 "rate_hz": (self.tick - 1) / span if span > 0 else None}
 

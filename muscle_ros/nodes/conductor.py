@@ -11,7 +11,8 @@ that have a publisher (an optional input without one reads its default), and:
 
 * **stepped**: releases sim time on /clock up to ``run.ticks_in_flight`` ticks ahead of
   the slowest node — it hears one output per node, the topology's progress topics — in
-  steps of half of that (one /clock message releases several ticks). The ticks in flight
+  steps of half of that (one /clock message releases several ticks). A node of tick ratio
+  n publishes at every n-th tick only: its c-th message says it is done up to tick c·n − 1. The ticks in flight
   change nothing but the speed. A node that holds the tick back for 2 s is named; after
   ``run.stall_timeout_s`` the run ends with an error. After ``run.duration_s`` of sim
   time it prints a JSON summary and exits 0;
@@ -69,6 +70,8 @@ class Conductor(Node):
         self.batch = max(1, self.in_flight // 2)        # ticks one /clock message releases
         self.progress = topology.progress_topics() if self.mode == "stepped" else {}
         self.counts = dict.fromkeys(self.progress, 0)
+        self.every = ({t: topology.every(t) for t in self.progress} if topology.multirate
+                      else None)                        # None: one message a tick, each
         self.ready = {}                                 # node → its ready message
         self.tick = -1                                  # the last tick released
         self.finished = False
@@ -200,9 +203,23 @@ class Conductor(Node):
         if last - self.tick >= self.batch or (last == self.steps and last > self.tick):
             self._release(last)
 
+    def _done(self, topic: str) -> int:
+        """Ticks the node of progress topic ``topic`` has done: its messages, × its tick
+        ratio (it publishes nothing more before tick c·n), at most the run's."""
+        if self.every is None:
+            return self.counts[topic]
+        return min(self.counts[topic] * self.every[topic], self.steps + 1)
+
+    def _slowest(self) -> int:
+        """Ticks every node has done."""
+        if self.every is None:
+            return min(self.counts.values())
+        return min(map(self._done, self.counts))
+
     def _on_output(self, topic: str):
         self.counts[topic] += 1
-        if self.counts[topic] > self.tick + 1 and not self.finished:   # ahead of /clock
+        allowed = self.tick // (self.every[topic] if self.every else 1) + 1
+        if self.counts[topic] > allowed and not self.finished:   # ahead of /clock
             self.error = (f"{self.progress[topic]} published {self.counts[topic]} messages on "
                           f"{topic} while /clock released {self.tick + 1} ticks: "
                           + (f"{self.count_publishers(topic)} publishers (another graph on this "
@@ -214,7 +231,7 @@ class Conductor(Node):
         self._on_progress()
 
     def _on_progress(self):
-        done = min(self.counts.values())              # ticks every node has published
+        done = self._slowest()                        # ticks every node has published
         if done == self.steps + 1:
             self._finish()
         else:
@@ -234,11 +251,11 @@ class Conductor(Node):
         self._look_for_foreign_publishers()
         if self.mode != "stepped" or self.finished:
             return
-        done, now = min(self.counts.values()), time.monotonic()
+        done, now = self._slowest(), time.monotonic()
         if self._moved(done, now):
             return
         waited = now - self.last_change
-        holding = sorted(self.progress[t] for t, n in self.counts.items() if n == done)
+        holding = sorted(self.progress[t] for t in self.counts if self._done(t) == done)
         if waited > self.config.run["stall_timeout_s"]:
             self.error = (f"stalled: no progress for {waited:.0f} s (run.stall_timeout_s) at "
                           f"tick {done}, held back by {', '.join(holding)}")
@@ -295,7 +312,7 @@ class Conductor(Node):
         if self.finished:
             return
         wall = time.monotonic() - self.started_at
-        sim = (min(self.counts.values()) - 1) * self.dt if self.counts else wall
+        sim = (self._slowest() - 1) * self.dt if self.counts else wall
         print(json.dumps({"progress": {"sim_s": round(max(sim, 0.0), 3),
                                        "wall_s": round(wall, 1)}}), flush=True)
 
@@ -305,7 +322,7 @@ class Conductor(Node):
 
     def _finish(self):
         if self.mode == "stepped" and self.started_at is not None:   # a stall that ended
-            self._moved(min(self.counts.values()), time.monotonic())  # since the last watch
+            self._moved(self._slowest(), time.monotonic())  # since the last watch
         self.finished = True
         wall = time.monotonic() - (self.started_at or time.monotonic())
         print(json.dumps({"mode": self.mode, "ticks": self.tick + 1, "wall_s": wall,

@@ -7,6 +7,7 @@ muscle forces and the spindle rates against time.
 from __future__ import annotations
 
 import csv
+import json
 from pathlib import Path
 
 import numpy as np
@@ -42,11 +43,13 @@ SIM_STAMPS_S = 1e6
 def _series_from_bag(path: Path) -> dict:
     """The bag's series {key: (t [s], values)} in the CSV's column names. Times start at
     the eye's first stamp. Stepped bags (sim-time stamps, one message per topic and tick):
-    the n-th message of every topic is tick n. Realtime bags (each node on its own timer,
+    the n-th message of every topic is tick n (of a topic the bag's ``muscle_ros.tick_ratio``
+    gives a ratio m, tick n·m: docs/running.md § Multi-rate). Realtime bags (each node on its own timer,
     counts differ): a Float64 is placed at its receive time, moved onto the stamps'
     clock by the eye's first receive − stamp offset."""
-    from ..bag import read_bag
+    from ..bag import custom_data, read_bag
     messages = read_bag(path)
+    every = json.loads(custom_data(path).get("muscle_ros.tick_ratio", "{}"))
     eye_at = next((t for t in messages if t.endswith("/" + eye_topic())), None)  # any namespace
     if eye_at is None or not messages[eye_at]:
         return {}
@@ -62,14 +65,14 @@ def _series_from_bag(path: Path) -> dict:
 
     t_eye = stamps(eye)
 
-    def times(msgs):
+    def times(msgs, topic):
         if sim_time:
-            return t_eye[:len(msgs)]
+            return t_eye[::every.get(topic, 1)][:len(msgs)]
         return np.array([t_ns - offset_ns - t0_ns for t_ns, _ in msgs]) * 1e-9
 
     series = {"theta": (t_eye, np.array([m.position[0] for _, m in eye]))}
     targets = messages.get(namespace + TARGET_TOPIC, [])
-    series["target"] = (times(targets), np.array([m.data for _, m in targets]))
+    series["target"] = (times(targets, namespace + TARGET_TOPIC), np.array([m.data for _, m in targets]))
     for topic, msgs in messages.items():
         if not topic.startswith(namespace):
             continue
@@ -81,7 +84,7 @@ def _series_from_bag(path: Path) -> dict:
             series[f"{name}_F"] = (stamps(msgs), np.array([m.effort[0] for _, m in msgs]))
         elif leaf in ("alpha", "spindle_ia", "spindle_ii"):
             key = {"alpha": "alpha", "spindle_ia": "ia", "spindle_ii": "ii"}[leaf]
-            series[f"{name}_{key}"] = (times(msgs), np.array([m.data for _, m in msgs]))
+            series[f"{name}_{key}"] = (times(msgs, topic), np.array([m.data for _, m in msgs]))
     return series
 
 

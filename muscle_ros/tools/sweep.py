@@ -215,10 +215,12 @@ def simulate_batch(configs: list, swept=()) -> dict:
     even for B = 1) → {metric: array (B,)}. A diverging run overflows silently, as floats
     do, and is flagged ``diverged``."""
     config = batch_config(configs, swept)
-    blocks = [n.block for n in Topology(config).nodes]
+    nodes = Topology(config).nodes
+    blocks = [n.block for n in nodes]
     alphas = [muscle_topics(m["name"])["alpha"] for m in config.muscles]
     with np.errstate(over="ignore", invalid="ignore"):
-        trace = run(blocks, config.steps, config.dt, {eye_topic(), TARGET_TOPIC, *alphas})
+        trace = run(blocks, config.steps, config.dt, {eye_topic(), TARGET_TOPIC, *alphas},
+                    {n.name: n.tick_ratio for n in nodes})
         shape = (len(configs),)
         theta = np.array([np.broadcast_to(s.position, shape) for s in trace[eye_topic()]])
         alpha = np.max([[np.broadcast_to(a, shape) for a in trace[t]] for t in alphas],
