@@ -91,3 +91,16 @@ def test_stepped_graph_with_a_controller_at_half_the_rate_equals_offline(tmp_pat
     assert '"/medial_rectus/alpha": 2' in custom_data(bag)["muscle_ros.tick_ratio"]
     t, values = load_series(bag)["medial_rectus_alpha"]
     assert t[1] == pytest.approx(0.01) and list(values) == trace["medial_rectus/alpha"][::2]
+
+
+def test_a_delay_off_a_slow_nodes_ticks_is_said():
+    """A node of ratio n counts its delays in its own ticks (built at rate/n): 10 ms at
+    200 Hz is 2 graph ticks, but 0.4 of a muscle's at ratio 5, which runs it as 0."""
+    from muscle_ros.graph.build import config_notes
+    config = validate({"run": {"rate_hz": 200.0, "tick_ratio": {"medial_rectus": 5}},
+                       "delays": {"efferent_ms": 10.0}})
+    assert config_notes(config) == [
+        "delays.efferent_ms: 10 ms runs as 0 ticks = 0 ms where node medial_rectus counts it "
+        "(run.tick_ratio.medial_rectus 5: 25 ms ticks)"]
+    muscle = Topology(config).node("medial_rectus").block
+    assert muscle.efferent_ticks == 0

@@ -155,6 +155,29 @@ def rounded_delays(config: Config) -> list:
     return notes
 
 
+def slow_node_delays(config: Config) -> list:
+    """One line per node of tick ratio n > 1 and ``delays.*`` its kind reads that is no
+    whole number of its own ticks (n·dt; it is built at ``run.rate_hz``/n, docs/running.md
+    § Multi-rate), as :func:`rounded_delays` says it of the graph's ticks."""
+    if not config.run["tick_ratio"]:
+        return []
+    from .topology import Topology
+    notes = []
+    for node in Topology(config).nodes:
+        keys = kind(node.kind).keys
+        dt = config.dt * node.tick_ratio
+        for key, delay_ms in config.delays.items():
+            if node.tick_ratio == 1 or not {"delays.*", f"delays.{key}"} & set(keys) \
+                    or not _off_tick(delay_ms, dt):
+                continue
+            ticks = delay_ticks(delay_ms, dt)
+            notes.append(f"delays.{key}: {delay_ms:g} ms runs as {ticks} ticks = "
+                         f"{ticks * dt * 1e3:g} ms where node {node.name} counts it "
+                         f"(run.tick_ratio.{node.name} {node.tick_ratio}: "
+                         f"{dt * 1e3:g} ms ticks)")
+    return notes
+
+
 def silent_calibrated_spindles(config: Config) -> list:
     """One line if ``spindle.model: calibrated`` fires nothing, Ia and II, at every muscle's
     ``neutral_length`` held with the CNS's γ (as γ_dynamic): its records span 0.95–1.08 L_o
@@ -249,7 +272,8 @@ def config_notes(config: Config) -> list:
     """What a command says on stderr before it runs ``config`` (``graph.config.resolve``);
     ConfigError first if the explicit coupling is unstable at its rate (:func:`check_rate`)."""
     check_rate(config)
-    return rounded_delays(config) + silent_calibrated_spindles(config) + coarse_rate(config)
+    return (rounded_delays(config) + slow_node_delays(config)
+            + silent_calibrated_spindles(config) + coarse_rate(config))
 
 
 def _check_whole_ticks(config: Config, delays_ms: dict) -> None:
