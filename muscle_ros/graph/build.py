@@ -155,6 +155,29 @@ def rounded_delays(config: Config) -> list:
     return notes
 
 
+def slow_node_delays(config: Config) -> list:
+    """One line per node of tick ratio n > 1 and ``delays.*`` its kind reads that is no
+    whole number of its own ticks (n·dt; it is built at ``run.rate_hz``/n, docs/running.md
+    § Multi-rate), as :func:`rounded_delays` says it of the graph's ticks."""
+    if not config.run["tick_ratio"]:
+        return []
+    from .topology import Topology
+    notes = []
+    for node in Topology(config).nodes:
+        keys = kind(node.kind).keys
+        dt = config.dt * node.tick_ratio
+        for key, delay_ms in config.delays.items():
+            if node.tick_ratio == 1 or not {"delays.*", f"delays.{key}"} & set(keys) \
+                    or not _off_tick(delay_ms, dt):
+                continue
+            ticks = delay_ticks(delay_ms, dt)
+            notes.append(f"delays.{key}: {delay_ms:g} ms runs as {ticks} ticks = "
+                         f"{ticks * dt * 1e3:g} ms where node {node.name} counts it "
+                         f"(run.tick_ratio.{node.name} {node.tick_ratio}: "
+                         f"{dt * 1e3:g} ms ticks)")
+    return notes
+
+
 def silent_calibrated_spindles(config: Config) -> list:
     """One line if ``spindle.model: calibrated`` fires nothing, Ia and II, at every muscle's
     ``neutral_length`` held with the CNS's γ (as γ_dynamic): its records span 0.95–1.08 L_o
@@ -212,23 +235,34 @@ def check_rate(config: Config) -> None:
     _, kappa, b = initial_linearization(config)
     e = config.eye
     limit = explicit_rate_limit(e["inertia"], e["damping"], e["stiffness"], kappa, b)
-    rate = config.run["rate_hz"]
+    rate, key = _eye_rate(config)
     if rate < limit:
-        raise ConfigError(f"{config.source}: run.rate_hz: {rate:g} Hz is below the {limit:.0f} Hz "
+        raise ConfigError(f"{config.source}: {key}: {rate:g} Hz is below the {limit:.0f} Hz "
                           f"that eye.coupling explicit needs to be stable with these muscles "
                           f"(their stiffness and viscosity at the initial state act one tick "
                           f"late); use eye.coupling: impedance or a higher rate "
                           f"(docs/numerics.md)")
 
 
+def _eye_rate(config: Config) -> tuple:
+    """(the rate the eye steps at, the key that sets it): ``run.rate_hz``, divided by the
+    eye's ``run.tick_ratio`` if it has one (docs/running.md § Multi-rate)."""
+    from .topology import tick_ratio
+    ratio = tick_ratio(config, "eye", "eye")
+    rate = config.run["rate_hz"]
+    if ratio == 1:
+        return rate, "run.rate_hz"
+    return rate / ratio, f"run.rate_hz / run.tick_ratio.eye ({rate:g} / {ratio})"
+
+
 def coarse_rate(config: Config) -> list:
     """One line if ``eye.coupling: impedance`` runs below IMPEDANCE_RATE_HZ, its measured
     accuracy bound, with a muscle that has ``activation`` or ``force_velocity``."""
     names = [m["name"] for m in config.muscles if m["activation"] or m["force_velocity"]]
-    rate = config.run["rate_hz"]
+    rate, key = _eye_rate(config)
     if config.eye["coupling"] != "impedance" or not names or rate >= IMPEDANCE_RATE_HZ:
         return []
-    return [f"run.rate_hz {rate:g} with eye.coupling impedance and muscle dynamics "
+    return [f"{key} {rate:g} with eye.coupling impedance and muscle dynamics "
             f"({', '.join(names)}): measured within 3 % of peak velocity and 0.1° of final "
             f"position of 40 kHz down to {IMPEDANCE_RATE_HZ:g} Hz, not below "
             f"(docs/numerics.md)"]
@@ -238,7 +272,8 @@ def config_notes(config: Config) -> list:
     """What a command says on stderr before it runs ``config`` (``graph.config.resolve``);
     ConfigError first if the explicit coupling is unstable at its rate (:func:`check_rate`)."""
     check_rate(config)
-    return rounded_delays(config) + silent_calibrated_spindles(config) + coarse_rate(config)
+    return (rounded_delays(config) + slow_node_delays(config)
+            + silent_calibrated_spindles(config) + coarse_rate(config))
 
 
 def _check_whole_ticks(config: Config, delays_ms: dict) -> None:
