@@ -262,13 +262,35 @@ def test_command_line_overrides_are_one_layer_and_named(tmp_path):
     config = resolve(REPO / "config/oculomotor.yaml", [groups], layout="groups")
     assert config.run["layout"] == "groups"
     with pytest.raises(ConfigError, match=r"oculomotor.yaml \+ the command line \(--namespace "
-                                          r"left_eye\): run.namespace: 'left_eye' is not empty "
-                                          r"or an absolute namespace like /left_eye"):
-        resolve(REPO / "config/oculomotor.yaml", namespace="left_eye")
+                                          r"left-eye\): run.namespace: 'left-eye' is not empty "
+                                          r"or a namespace like /left_eye"):
+        resolve(REPO / "config/oculomotor.yaml", namespace="left-eye")
     with pytest.raises(ConfigError, match=r"^[^+]*bad.yaml: run.rate_hz"):   # the file's own
         bad = tmp_path / "bad.yaml"
         bad.write_text("run: {rate_hz: -1.0}\n")
         resolve(bad, duration=1.0)
+
+
+def test_a_relative_namespace_is_made_absolute_as_ros_does(tmp_path):
+    """rcl_node_init prepends / to a relative namespace (``Node(namespace="left_eye")`` is
+    /left_eye): ``--namespace left_eye`` and ``run.namespace: left_eye`` are /left_eye, and
+    every child gets the absolute one."""
+    from muscle_ros.bringup import commands, resolve
+    from muscle_ros.graph.topology import Topology
+    for value in ("left_eye", "/left_eye", "left_eye/"):
+        config = resolve(REPO / "config/oculomotor.yaml", namespace=value)
+        assert config.run["namespace"] == "/left_eye"
+    nested = tmp_path / "nested.yaml"
+    nested.write_text("run: {namespace: robot/left_eye}\n")
+    topology = Topology(load(nested))
+    assert topology.namespace == "/robot/left_eye"
+    assert topology.topic("eye/joint_states") == "/robot/left_eye/eye/joint_states"
+    argv = commands(topology, nested, None)["eye"]
+    assert "__ns:=/robot/left_eye" in argv and "/clock:=/robot/left_eye/clock" in argv
+    assert load(tmp_path / "nested.yaml").run["namespace"] == "/robot/left_eye"
+    for bad in ("left-eye", "a//b", "1eye"):
+        with pytest.raises(ConfigError, match="run.namespace"):
+            resolve(REPO / "config/oculomotor.yaml", namespace=bad)
 
 
 def test_the_schedule_is_the_target_nodes_parameter():

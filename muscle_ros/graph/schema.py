@@ -36,8 +36,13 @@ def positive(x): return x > 0
 def non_negative(x): return x >= 0
 
 
-def namespace(s): return s == "" or (s.startswith("/") and all(
-    part.isidentifier() for part in s.strip("/").split("/")))
+def namespace(s): return s in ("", "/") or all(
+    part.isidentifier() for part in s.strip("/").split("/"))
+
+
+def absolute_namespace(s: str) -> str:
+    """``left_eye`` → ``/left_eye``, as rcl_node_init makes a relative namespace absolute."""
+    return "" if s.strip("/") == "" else "/" + s.strip("/")
 
 
 def TIME_CONSTANT(x): return 0.0005 <= x <= 0.2
@@ -71,7 +76,8 @@ RUN = {
                         "(a path, a name on PATH, or `package/executable` from the ament index), "
                         "or `none` to leave the slot to a node you start"),
     "namespace": Field(str, "", "", "ROS namespace of the whole graph (`/left_eye`); topics are "
-                       "relative to it", namespace, "empty or an absolute namespace like /left_eye"),
+                       "relative to it; a relative one (`left_eye`) is made absolute, as ROS "
+                       "does", namespace, "empty or a namespace like /left_eye"),
     "discovery_range": Field(str, "LOCALHOST", "", "ROS_AUTOMATIC_DISCOVERY_RANGE for the "
                              "graph", one_of("LOCALHOST", "SUBNET", "OFF", "SYSTEM_DEFAULT"),
                              "LOCALHOST|SUBNET|OFF|SYSTEM_DEFAULT"),
@@ -427,6 +433,7 @@ def validate(data: dict, source: str = "<dict>") -> Config:
         sections = {k: _section(data.get(k), fields, k) for k, fields in SCHEMA.items()
                     if k != "muscles"}
         sections["cns"]["targets"] = _targets(sections["cns"]["targets"], "cns.targets")
+        sections["run"]["namespace"] = absolute_namespace(sections["run"]["namespace"])
         muscles = data.get("muscles", DEFAULT_MUSCLES)
         if not isinstance(muscles, list) or not muscles:
             raise ConfigError("muscles: expected a non-empty list")
