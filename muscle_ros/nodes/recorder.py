@@ -6,7 +6,9 @@ non-decreasing).  The bag is split into closed files every ``split_seconds`` (se
 `muscle_ros.bag`); a 0.1 s steady-clock timer does the split while no message
 arrives, so it works with ``use_sim_time`` too.
 
-Topics: every ``--topic NAME:TYPE``, subscribed at the start; and, with
+Topics: every ``--topic NAME:TYPE``, subscribed at the start and recorded under its
+name after the ``--ros-args -r`` rules (``-r /eye/joint_states:=/eye_states`` records
+/eye_states, as ``ros2 bag record`` names what it subscribes); and, with
 ``--all-under NS`` (repeatable), every topic under the namespace ``NS`` (``/`` for
 all) that has a publisher, found in the graph (``get_topic_names_and_types``, the
 type from there) every ``GRAPH_CHECK_SECONDS`` on the same timer; a topic found
@@ -151,9 +153,12 @@ class Recorder(Node):
                  guarded: tuple[str, ...] = (), custom_data: dict[str, str] | None = None,
                  matches_topic: str | None = None):
         super().__init__(node_name)
+        # recorded name (remapped) → the name given, which rcl remaps where it is used
+        self._given = {self.resolve_topic_name(name): name for name in topics}
+        topics = {self.resolve_topic_name(name): msgtype for name, msgtype in topics.items()}
         classes = {name: message_class(msgtype) for name, msgtype in topics.items()}
         self._all_under = tuple(all_under)
-        self._guarded = set(guarded)
+        self._guarded = {self.resolve_topic_name(name) for name in guarded}
         self._writer = BagWriter(bag_dir, topics, split_seconds, custom_data)
         self._classes: dict[str, type] = {}
         self._recorded: dict[str, tuple[object, QoSProfile]] = {}
@@ -186,7 +191,8 @@ class Recorder(Node):
 
     def _offers(self, topic: str) -> list[QoSProfile]:
         """The publishers' offered QoS; recorded in the bag (until fixed) if any is found."""
-        offers = [info.qos_profile for info in self.get_publishers_info_by_topic(topic)
+        offers = [info.qos_profile
+                  for info in self.get_publishers_info_by_topic(self._given.get(topic, topic))
                   if topic not in self._guarded
                   or info.qos_profile.liveliness == LivelinessPolicy.MANUAL_BY_TOPIC]
         if offers and topic in self._qos_open:
@@ -202,8 +208,9 @@ class Recorder(Node):
         if not self._writer.qos_fixed(topic):
             self._qos_open.add(topic)
         self._classes[topic] = cls
-        subscription = self.create_subscription(cls, topic, partial(self._on_message, topic),
-                                                qos, raw=True, **QUIET_SUBSCRIPTION)
+        subscription = self.create_subscription(cls, self._given.get(topic, topic),
+                                                partial(self._on_message, topic), qos, raw=True,
+                                                **QUIET_SUBSCRIPTION)
         self._recorded[topic] = (subscription, qos)
 
     def _say_matches(self) -> None:
