@@ -294,7 +294,8 @@ def resolve(config_path=None, overlays=(), offline=False, ros_args=(), **options
 
 class Relay:
     """Prints what the bring-up's user should see while the run goes on: the conductor's
-    progress lines and the warnings and errors every child logs."""
+    "graph ready" and progress lines and the warnings and errors every child logs (the
+    other INFO lines stay in the run directory: ``--keep-logs``, ``--log-dir``)."""
 
     def __init__(self, children, log):
         self.children, self.log = children, log
@@ -314,7 +315,7 @@ class Relay:
     def poll(self, duration_s: float):
         for child in self.children:
             for line in self._new_lines(child.log):
-                if "[WARN]" in line or "[ERROR]" in line:
+                if "[WARN]" in line or "[ERROR]" in line or "]: graph ready" in line:
                     self.log(f"  {child.name}: {line.strip()}")
             for line in self._new_lines(child.out):
                 if line.startswith('{"progress"'):
@@ -394,23 +395,38 @@ def _check_record(record: Path, record_topics, graph_types: dict) -> None:
                               f"(pkg/msg/Type of an installed interface package)") from None
 
 
+def _log_dir(path: Path) -> Path:
+    """``--log-dir``: a new or empty directory, created (ConfigError otherwise)."""
+    if path.exists() and (not path.is_dir() or any(path.iterdir())):
+        raise ConfigError(f"--log-dir {path}: exists and is not an empty directory")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise ConfigError(f"--log-dir {path}: cannot create it ({err.strerror})") from None
+    return path
+
+
 def up(config_path=None, record=None, log=_print, ros_args=(), keep_logs=False,
-       record_topics=(), record_all=False, overlays=(), **options) -> int:
+       record_topics=(), record_all=False, overlays=(), log_dir=None, **options) -> int:
     """Run the graph; → exit code (0 done or interrupted, 1 a child failed or the run
-    stalled, 2 bad config, 130 interrupted before anything was recorded). ``options``:
-    the run overrides of :data:`OVERRIDES`."""
+    stalled, 2 bad config, 130 interrupted before anything was recorded). ``log_dir``: the
+    run directory (kept), else a temporary one. ``options``: the run overrides of
+    :data:`OVERRIDES`."""
     try:
         config = resolve(config_path, overlays, ros_args=ros_args, **options)
         topology = Topology(config)
         record = Path(record) if record else None
         if record is not None:
             _check_record(record, record_topics, topology.types())
-        run_dir = Path(tempfile.mkdtemp(prefix="muscle_ros_"))
+        keep_logs = keep_logs or log_dir is not None
+        run_dir = (_log_dir(Path(log_dir)) if log_dir is not None
+                   else Path(tempfile.mkdtemp(prefix="muscle_ros_")))
         resolved = run_dir / "config.yaml"
         try:                                  # every check before anything is started
             argvs = commands(topology, resolved, record, ros_args, record_topics, record_all)
         except ConfigError as err:
-            shutil.rmtree(run_dir)
+            if log_dir is None:
+                shutil.rmtree(run_dir)
             raise ConfigError(f"{config.source}: {err}") from None
         resolved.write_text(yaml.safe_dump(config.as_dict(), sort_keys=False))
     except ConfigError as err:
@@ -424,6 +440,7 @@ def up(config_path=None, record=None, log=_print, ros_args=(), keep_logs=False,
         env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(run_dir / "fastdds.xml")
         (run_dir / "fastdds.xml").write_text(FASTDDS_PROFILE)
     children = [Child(name, argv, run_dir / f"{name}.log") for name, argv in argvs.items()]
+    labels = {CONTROLLER: f"{CONTROLLER} (the controller {config.run['controller']})"}
     conductor = children[0]
     recorder = next((c for c in children if c.name == "recorder"), None)
     where = f"{topology.namespace or '/'}"
@@ -440,10 +457,11 @@ def up(config_path=None, record=None, log=_print, ros_args=(), keep_logs=False,
             child = next((c for c in children if c.proc.poll() is not None), None)
             if child is None:
                 continue
-            if child is conductor and child.proc.returncode == 0:
+            if child is conductor and _ended(child):
                 break
             failed = child
-            log(f"error: node {failed.name} died ({failed.status()}); stopping the graph")
+            log(f"error: node {labels.get(failed.name, failed.name)} died ({failed.status()}); "
+                f"stopping the graph")
             break
         if stop_requested:
             log(f"{signal.Signals(stop_requested[0]).name}: stopping the graph")
@@ -460,7 +478,7 @@ def up(config_path=None, record=None, log=_print, ros_args=(), keep_logs=False,
             signal.signal(sig, handler)
         relay.poll(config.run["duration_s"])
     if failed is not None:
-        log(f"error: stopped the graph after node {failed.name} died. "
+        log(f"error: stopped the graph after node {labels.get(failed.name, failed.name)} died. "
             f"Log {failed.log}:\n{failed.tail()}")
         log(f"logs kept in {run_dir}")
         return 1
@@ -490,6 +508,13 @@ def up(config_path=None, record=None, log=_print, ros_args=(), keep_logs=False,
     return code
 
 
+def _ended(conductor: Child) -> bool:
+    """The conductor ended the run: exit 0 with its summary, or 1 with the summary's error
+    (said in one line: a graph not ready in time, a stall, a controller gone)."""
+    summary = conductor.json_line()
+    return summary is not None and (conductor.proc.returncode == 0) == (not summary.get("error"))
+
+
 def split_ros_args(argv: list) -> tuple[list, list]:
     """``[..., --ros-args, ...]`` → (the bring-up's own arguments, the ROS arguments after
     ``--ros-args``, for every node)."""
@@ -514,9 +539,13 @@ def add_arguments(parser: argparse.ArgumentParser):
     parser.add_argument("--controller", metavar="EXECUTABLE|package/executable|none")
     parser.add_argument("--layout", choices=["processes", "single", "groups"],
                         help="groups: the config's run.groups")
-    parser.add_argument("--namespace", metavar="/NS", help="put the whole graph under it")
+    parser.add_argument("--namespace", metavar="NS", help="put the whole graph under it "
+                        "(a relative one is made absolute: left_eye is /left_eye)")
     parser.add_argument("--keep-logs", action="store_true",
                         help="keep the run directory (kept anyway when the run fails)")
+    parser.add_argument("--log-dir", metavar="DIR", help="write the run directory (every "
+                        "node's log, its INFO lines included, and the resolved config) to "
+                        "DIR, a new or empty directory, and keep it")
     parser.epilog = ("Anything after --ros-args goes to every node, e.g. "
                      "--ros-args --log-level debug")
 
@@ -537,6 +566,7 @@ def run_from_args(args, ros_args) -> int:
         topics.append((name, msgtype))
     return up(args.config, args.record, ros_args=ros_args, keep_logs=args.keep_logs,
               record_topics=topics, record_all=args.record_all, overlays=args.overlays,
+              log_dir=args.log_dir,
               **{k: getattr(args, k) for k in OVERRIDES})
 
 

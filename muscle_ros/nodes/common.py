@@ -34,12 +34,19 @@ def make_executor(name: str):
     return SingleThreadedExecutor()
 
 
+def wants_help(argv) -> bool:
+    """``-h`` or ``--help`` before ``--ros-args`` (``argv[0]`` is the program)."""
+    end = argv.index("--ros-args") if "--ros-args" in argv else len(argv)
+    return bool({"-h", "--help"} & set(argv[1:end]))
+
+
 def spin(make_nodes, argv=None) -> int:
     """rclpy.init with our own SIGINT/SIGTERM handling; spin ``make_nodes()`` until one
     is ``finished`` or a signal — then nodes with a ``request_stop()`` get up to
     DRAIN_BUDGET_S to finish (the conductor completes the ticks it released); destroy
     nodes and shut down in ``finally``. The executor is the first node's
-    ``run.executor``. Exit code 2 on a bad config or parameter."""
+    ``run.executor``. Exit code 2 on a bad config or parameter, 1 when a node ended with
+    an ``error`` (the conductor's: it was said in one line), else 0."""
     rclpy.init(args=sys.argv if argv is None else argv,
                signal_handler_options=SignalHandlerOptions.NO)
     stop = []
@@ -63,7 +70,7 @@ def spin(make_nodes, argv=None) -> int:
             elif deadline is not None and time.monotonic() > deadline:
                 break
             executor.spin_once(timeout_sec=0.05)
-        return 0
+        return 1 if any(getattr(n, "error", None) for n in nodes) else 0
     except BAD_PARAMETER as err:
         print(f"error: {err}", file=sys.stderr)
         return 2

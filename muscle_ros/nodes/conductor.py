@@ -5,9 +5,10 @@ every node of it has said ``graph/ready`` (its publishers matched their readers)
 same mode and rate as the conductor, a controller that is not ours publishes every α
 topic and, with ``expect_recorder``, the recorder has matched a publisher of every topic
 that has one on its side (``graph/recording``) — or gives up after
-``run.discovery_timeout_s``, naming what is missing and any publisher whose QoS does not
-match. Then it publishes ``graph/start`` with the topics
-that have a publisher (an optional input without one reads its default), and:
+``run.discovery_timeout_s`` with one error line naming what is missing and any publisher
+of another type or QoS (exit 1). Then it logs "graph ready" and publishes ``graph/start``
+with the topics that have a publisher (an optional input without one reads its default),
+and:
 
 * **stepped**: releases sim time on /clock up to ``run.ticks_in_flight`` ticks ahead of
   the slowest node — it hears one output per node, the topology's progress topics — in
@@ -18,7 +19,14 @@ that have a publisher (an optional input without one reads its default), and:
 * **realtime**: exits after ``run.duration_s`` of wall time (no /clock).
 
 Every second it looks for publishers from outside the graph on the graph's topics and
-names each once (stepped: their QoS keeps them out; realtime: their messages mix in).
+names each once (stepped: their QoS keeps them out; realtime: their messages mix in). A
+controller that is not ours is named by its ROS node (``/my_pd``), not by the slot's name,
+and when the publisher of its α topic is gone (the node exited) the run ends with an error
+naming it.
+
+Topic names are the graph's after the ``--ros-args -r`` rules this process was given (the
+same for every node of the bring-up): what it subscribes, counts, names and sends in
+``graph/start`` is the remapped name.
 Every ``progress_s`` (parameter, default PROGRESS_S) it prints a progress line for the
 bring-up. The saccade target
 (:class:`~muscle_ros.graph.blocks.TargetBlock`) runs in this process as a second node.
@@ -31,6 +39,7 @@ import time
 
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
+from rclpy.qos import ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 
@@ -39,7 +48,7 @@ from ..graph.topology import (CLOCK_TOPIC, CONTROLLER, READY_TOPIC, RECORDING_TO
                               START_TOPIC, Topology)
 from .block_node import (LATCHED_QOS, MATCH_POLL_S, QUIET_PUBLISHER, QUIET_SUBSCRIPTION,
                          READY_QOS, BlockNode, graph_qos, message_class, sim_stamp, steady)
-from .common import spin
+from .common import spin, wants_help
 
 PROGRESS_S = 5.0
 CONTROLLER_GRACE_S = 5.0
@@ -93,6 +102,12 @@ class Conductor(Node):
                 topology.publisher[topic] != CONTROLLER or config.run["controller"] == "cns")
             self.create_subscription(cls, topic, lambda _msg, topic=topic: self._on_output(topic),
                                      graph_qos(self.mode, ours), raw=True, **QUIET_SUBSCRIPTION)
+        self.wire = {t: self.resolve_topic_name(t) for t in types}   # after the -r rules
+        self.controller_topic = None                    # the α topic a controller not ours
+        if config.run["controller"] != "cns":           # publishes, followed by its node
+            self.controller_topic = next((t for t, required in
+                                          topology.controller_topics().items() if required), None)
+        self.controller_names = []                      # its publishers' nodes, last seen
         self.discovery = self.create_timer(MATCH_POLL_S, self._wait_for_graph, clock=steady())
         self.discovery_deadline = time.monotonic() + config.run["discovery_timeout_s"]
         self.started_at = None
@@ -122,11 +137,13 @@ class Conductor(Node):
         of its type is seen."""
         ours = [t for t, node in self.topology.publisher.items()
                 if node != CONTROLLER or self.config.run["controller"] == "cns"]
-        if self.mode == "stepped":
-            ours.append(f"{self.topology.namespace}{CLOCK_TOPIC}")   # as the bring-up names it
         types = self.topology.types()
-        return ours + [t for t in types if t not in ours and any(
+        ours += [t for t in types if t not in ours and any(
             info.topic_type == types[t] for info in self.get_publishers_info_by_topic(t))]
+        names = [self.wire[t] for t in ours]            # as the recorder resolved them
+        if self.mode == "stepped":
+            names.append(f"{self.topology.namespace}{CLOCK_TOPIC}")  # as the bring-up names it
+        return names
 
     def unmatched(self) -> list:
         """What the start waits for, in words (empty: start)."""
@@ -134,9 +151,11 @@ class Conductor(Node):
         for spec in self.topology.nodes:
             if not self.ready.get(spec.name, {}).get("conducted"):
                 missing.append(f"node {spec.name} not ready")
+        types = self.topology.types()
         for topic, required in self.topology.controller_topics().items():
-            if required and self.count_publishers(topic) < 1:
-                missing.append(f"no controller publishes {topic}")
+            if required and not any(info.topic_type == types[topic]
+                                    for info in self.get_publishers_info_by_topic(topic)):
+                missing.append(f"no controller publishes {self.wire[topic]} ({types[topic]})")
         if self.recorder_matched is not None:           # its reader's side of each match
             unheard = [t for t in self.recorded_publishers()
                        if self.recorder_matched.get(t, 0) < 1]
@@ -144,44 +163,73 @@ class Conductor(Node):
                 missing.append(f"the recorder has matched no publisher of {', '.join(unheard)}")
         if missing or self.config.run["controller"] == "cns":
             return missing
-        # a controller not ours: a BlockNode the bring-up started says graph/ready once its
+        # a controller not ours: one that says graph/ready (a BlockNode, or a node keeping
+        # docs/controller.md's handshake, under the name of a node that publishes α) once its
         # readers matched; any other gets CONTROLLER_GRACE_S after the rest is ready (its α
         # published) for its readers to match the graph's writers
         self.rest_ready_at = self.rest_ready_at or time.monotonic()
-        if (not self.ready.get(CONTROLLER, {}).get("conducted")
+        self._name_controller()                         # its graph/ready under its own name
+        names = {CONTROLLER, *(n.rsplit("/", 1)[-1] for n in self.controller_names)}
+        if (not any(self.ready.get(n, {}).get("conducted") for n in names)
                 and time.monotonic() - self.rest_ready_at < CONTROLLER_GRACE_S):
             missing.append(f"controller ({self.config.run['controller']}) not ready")
         return missing
 
     def qos_mismatches(self) -> list:
-        """Publishers on the graph's topics that no reader of the graph takes."""
-        out = []
-        for topic in self.topology.types():
+        """Publishers on the graph's topics that no reader of the graph takes: another
+        type, best effort (the graph reads reliable), or, stepped, a topic of ours without
+        the guard's liveliness (docs/controller.md)."""
+        out, types = [], self.topology.types()
+        for topic in types:
             for info in self.get_publishers_info_by_topic(topic):
-                if info.qos_profile.liveliness != graph_qos(self.mode).liveliness and (
+                who = f"{self.wire[topic]} from {info.node_namespace.rstrip('/')}/{info.node_name}"
+                qos = info.qos_profile
+                if info.topic_type != types[topic]:
+                    out.append(f"{who} is {info.topic_type}, the graph's is {types[topic]}")
+                elif qos.reliability == ReliabilityPolicy.BEST_EFFORT:
+                    out.append(f"{who} offers best effort, the graph reads reliable")
+                elif qos.liveliness != graph_qos(self.mode).liveliness and (
                         topic in self.topology.publisher and self.mode == "stepped"):
-                    out.append(f"{topic} from {info.node_namespace.rstrip('/')}/{info.node_name} "
-                               f"offers liveliness {info.qos_profile.liveliness.name}")
+                    out.append(f"{who} offers liveliness {qos.liveliness.name}")
         return out
+
+    def _not_ready(self, missing: list) -> str:
+        """The one-line error of a graph not ready by ``run.discovery_timeout_s``: what is
+        missing, the publishers the graph cannot take, and where to look."""
+        hints = self.qos_mismatches()
+        where = []
+        if any(m.startswith(("no controller", "controller")) for m in missing):
+            where.append("start your controller beside the bring-up or give it to --controller "
+                         "(docs/controller.md); a node waiting for α is not ready either")
+        elif any(m.startswith("node ") for m in missing):
+            where.append("a node's log says what it waits for (muscle-ros up --keep-logs)")
+        if any(m.startswith("the recorder") for m in missing):
+            where.append("see the recorder's log")
+        return (f"graph not ready after run.discovery_timeout_s = "
+                f"{self.config.run['discovery_timeout_s']:g} s: {'; '.join(missing)}"
+                + (f"; not the graph's type or QoS: {'; '.join(hints)}" if hints else "")
+                + (f" ({'; '.join(where)})" if where else ""))
 
     def _wait_for_graph(self):
         missing = self.unmatched()
         if missing and time.monotonic() > self.discovery_deadline:
-            hints = self.qos_mismatches()
-            raise RuntimeError(
-                f"graph not ready after run.discovery_timeout_s = "
-                f"{self.config.run['discovery_timeout_s']} s: {'; '.join(missing)}"
-                + (f"; QoS not the graph's: {'; '.join(hints)}" if hints else "")
-                + " (not started, started by hand without -p conducted:=true, or with another "
-                  "type or QoS: README § Your own controller)")
+            self.discovery.cancel()
+            self.error = self._not_ready(missing)
+            self.get_logger().error(self.error)
+            self._finish()
+            return
         if missing:
             return
         self.discovery.cancel()
-        connected = sorted(t for t in self.topology.types() if self.count_publishers(t) > 0)
+        connected = sorted(self.wire[t] for t in self.topology.types()
+                           if self.count_publishers(self.wire[t]) > 0)
         self.start.publish(String(data=json.dumps({"connected": connected})))
         self.started_at = time.monotonic()
-        self.get_logger().info(f"graph ready: {len(self.topology.nodes)} nodes; {self.mode} run "
-                               f"of {self.config.run['duration_s']} s")
+        self._name_controller()
+        controller = (f", controller {', '.join(self.controller_names)}"
+                      if self.controller_topic and self.controller_names else "")
+        self.get_logger().info(f"graph ready: {len(self.topology.nodes)} nodes{controller}; "
+                               f"{self.mode} run of {self.config.run['duration_s']:g} s")
         self.create_timer(1.0, self._watch, clock=steady())
         self.create_timer(self.progress_s, self._report_progress, clock=steady())
         if self.mode == "stepped":
@@ -205,10 +253,11 @@ class Conductor(Node):
     def _on_output(self, topic: str):
         self.counts[topic] += 1
         if self.counts[topic] > self.tick + 1 and not self.finished:   # ahead of /clock
-            self.error = (f"{self.progress[topic]} published {self.counts[topic]} messages on "
-                          f"{topic} while /clock released {self.tick + 1} ticks: "
-                          + (f"{self.count_publishers(topic)} publishers (another graph on this "
-                             f"domain and namespace?)" if self.count_publishers(topic) > 1 else
+            publishers = self.count_publishers(self.wire[topic])
+            self.error = (f"{self.who(topic)} published {self.counts[topic]} messages on "
+                          f"{self.wire[topic]} while /clock released {self.tick + 1} ticks: "
+                          + (f"{publishers} publishers (another graph on this "
+                             f"domain and namespace?)" if publishers > 1 else
                              "not a stepped node (a realtime controller in a stepped graph?)"))
             self.get_logger().error(self.error)
             self._finish()
@@ -232,15 +281,48 @@ class Conductor(Node):
             self._finish()
 
     # --- watching -----------------------------------------------------------------------
+    def _name_controller(self):
+        """The ROS nodes that publish the α topic a controller not ours is followed on."""
+        if self.controller_topic is None:
+            return
+        names = sorted({f"{i.node_namespace.rstrip('/')}/{i.node_name}"
+                        for i in self.get_publishers_info_by_topic(self.controller_topic)
+                        if i.topic_type == self.topology.types()[self.controller_topic]})
+        if names:
+            self.controller_names = names
+
+    def who(self, topic: str) -> str:
+        """The node a progress topic is heard from, as the user named it: a controller not
+        ours by its ROS node(s), every other by the topology's name."""
+        if self.progress.get(topic) != CONTROLLER or self.controller_topic is None:
+            return self.progress.get(topic, CONTROLLER)
+        return "controller " + (", ".join(self.controller_names) or self.config.run["controller"])
+
+    def _controller_gone(self) -> bool:
+        """A controller not ours whose α publisher is gone (it exited or was stopped; one
+        the bring-up started is named by the bring-up at once) ends the run: its readers
+        would wait for α for ever."""
+        if self.controller_topic is None or not self.controller_names:
+            return False
+        if self.count_publishers(self.wire[self.controller_topic]) > 0:
+            self._name_controller()
+            return False
+        self.error = (f"controller {', '.join(self.controller_names)} is gone: no publisher of "
+                      f"{self.wire[self.controller_topic]} any more (the node exited or was "
+                      f"stopped; docs/controller.md)")
+        self.get_logger().error(self.error)
+        self._finish()
+        return True
+
     def _watch(self):
         self._look_for_foreign_publishers()
-        if self.mode != "stepped" or self.finished:
+        if self.finished or self._controller_gone() or self.mode != "stepped":
             return
         done, now = min(self.counts.values()), time.monotonic()
         if self._moved(done, now):
             return
         waited = now - self.last_change
-        holding = sorted(self.progress[t] for t, n in self.counts.items() if n == done)
+        holding = sorted(self.who(t) for t, n in self.counts.items() if n == done)
         if waited > self.config.run["stall_timeout_s"]:
             self.error = (f"stalled: no progress for {waited:.0f} s (run.stall_timeout_s) at "
                           f"tick {done}, held back by {', '.join(holding)}")
@@ -268,6 +350,7 @@ class Conductor(Node):
         this ROS_DOMAIN_ID and namespace: its messages mix in, whatever the QoS)."""
         for topic, node in self.topology.publisher.items():
             infos = self.get_publishers_info_by_topic(topic)
+            topic = self.wire[topic]
             ours = [(i.node_name, i.node_namespace.rstrip("/")) == (node, self.topology.namespace)
                     for i in infos]
             if sum(ours) > 1 and topic not in self.crowded:
@@ -316,7 +399,31 @@ class Conductor(Node):
                                                  if g}}), flush=True)
 
 
+USAGE = """usage: ros2 run muscle_ros conductor [--ros-args -p config:=FILE ...]
+
+The bring-up's conductor (muscle-ros up starts it): waits until every node of the config's
+graph said graph/ready, publishes graph/start and, stepped, releases sim time on /clock;
+exits after run.duration_s with a JSON summary on stdout (1 with an error line if the graph
+is not ready after run.discovery_timeout_s or the run stalls). It also runs the node
+`target`, which publishes cns/target.
+
+Parameters:
+  config            project YAML (default: the installed config/oculomotor.yaml)
+  expect_recorder   start once the recorder matched the graph's publishers (graph/recording)
+  progress_s        seconds between progress lines on stdout [s] (default 5)
+  conducted         set by muscle-ros up; the conductor ignores it
+
+Topics (relative to the node's namespace): in graph/ready, graph/recording, the first output
+of every node (stepped); out graph/start, /clock (stepped), cns/target
+"""
+
+
 def main(argv=None):
+    import sys
+    if wants_help(sys.argv if argv is None else argv):
+        print(USAGE)
+        raise SystemExit(0)
+
     def make():
         conductor = Conductor()
         return [conductor, conductor.target]
