@@ -51,7 +51,7 @@ from ..graph.blocks import JOINT, JointSample
 from ..graph.build import build, in_controller_slot
 from ..graph.topology import CLOCK_TOPIC, READY_TOPIC, START_TOPIC, Topology
 from . import parameters
-from .common import spin
+from .common import spin, wants_help
 
 STEPPED_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
 GUARDED_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
@@ -179,8 +179,8 @@ class BlockNode(Node):
         self._heard = {}                # realtime: input → time.monotonic() of its last message
         self.silent = set()             # realtime: inputs unheard for SILENT_S
         self._unheard = []      # conducted: required inputs not matched to a publisher yet
-        for key, port in self.block.inputs.items():
-            absolute = self.resolve_topic_name(port.topic)
+        for key, port in self.block.inputs.items():          # the topology's name, not remapped
+            absolute = self.resolve_topic_name(port.topic, only_expand=True)
             qos = graph_qos(self.mode, guard or absolute in ours)
             sub = self.create_subscription(
                 message_type(port.kind), port.topic,
@@ -196,7 +196,8 @@ class BlockNode(Node):
         self._ready = self.create_publisher(String, READY_TOPIC, READY_QOS, **QUIET_PUBLISHER)
         if self.conducted:
             counts = topology.subscriber_counts(expect_recorder)
-            self._unmatched = [(pub, counts.get(self.resolve_topic_name(port.topic), 0))
+            self._unmatched = [(pub, counts.get(self.resolve_topic_name(port.topic,
+                                                                        only_expand=True), 0))
                                for port, pub in self._pubs.values()]
             self.create_subscription(String, START_TOPIC, self._on_start, LATCHED_QOS,
                                      **QUIET_SUBSCRIPTION)
@@ -295,7 +296,10 @@ class BlockNode(Node):
         value = from_message(kind, msg)
         if value is None:                                # malformed JointState: counted
             self.malformed += 1
-            self._warn_malformed(key)
+            self._warn_bad(key, f"malformed or non-finite JointState (position "
+                                f"{list(msg.position)}, velocity {list(msg.velocity)}, effort "
+                                f"{list(msg.effort)}) ignored, the last valid value held; "
+                                f"{self.malformed} so far")
             if self.mode == "stepped":                   # keep the tick count: hold the last
                 queue = self._inbox.get(key)
                 value = queue[-1] if queue else self._latest.get(key)
@@ -303,6 +307,9 @@ class BlockNode(Node):
                     value = self._resting_input(key)
             if value is None:
                 return
+        elif kind != JOINT and not math.isfinite(value):  # the block rejects and counts it
+            self._warn_bad(key, f"non-finite value {value} rejected, the last valid value "
+                                f"held (docs/reliability.md)")
         self._latest[key] = value
         if self.mode == "stepped":
             if key in self._inbox:
@@ -387,10 +394,21 @@ class BlockNode(Node):
             self.get_logger().warning(f"bad input handled, totals: {totals}",
                                       throttle_duration_sec=1.0)
 
-    def _warn_malformed(self, key):
-        self.get_logger().warning(
-            f"malformed or non-finite JointState on {self.block.inputs[key].topic} ignored "
-            f"(last valid value held); {self.malformed} so far", throttle_duration_sec=1.0)
+    _bad_warned_at = None                          # input → time.monotonic() of its warning
+
+    def _warn_bad(self, key, what: str):
+        """One warning a second per input, naming the topic (as remapped), what arrived and
+        the nodes that publish it."""
+        now, warned = time.monotonic(), self._bad_warned_at or {}
+        self._bad_warned_at = warned
+        if now - warned.get(key, -math.inf) < 1.0:
+            return
+        warned[key] = now
+        topic = self.block.inputs[key].topic
+        senders = sorted({f"{i.node_namespace.rstrip('/')}/{i.node_name}"
+                          for i in self.get_publishers_info_by_topic(topic)})
+        self.get_logger().warning(f"{self.resolve_topic_name(topic)}: {what} (published by "
+                                  f"{', '.join(senders) or 'a node gone since'})")
 
     def fault_report(self) -> dict:
         """{"node", "counters", "malformed", "published", "rate_hz"}: bad input handled,
@@ -434,8 +452,7 @@ def usage(kind: str) -> str:
 
 def main(kind: str, argv=None) -> int:
     argv = sys.argv if argv is None else argv
-    ros_args = argv.index("--ros-args") if "--ros-args" in argv else len(argv)
-    if {"-h", "--help"} & set(argv[1:ros_args]):
+    if wants_help(argv):
         print(usage(kind))
         return 0
     return spin(lambda: [BlockNode(kind)], argv)
