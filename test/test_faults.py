@@ -192,6 +192,13 @@ def test_bad_alpha_and_gamma_are_rejected_or_clamped(tmp_path, spawn, env):
             (up.run_dir / f"{node}.log").read_text())]
         assert stamps, node
         assert len(stamps) <= (stamps[-1] - stamps[0]) / 0.99 + 1, (node, stamps)
+    # the warnings name the topic, what arrived and who sent it, on the terminal too
+    for node in MUSCLES:
+        assert re.search(rf"{node}: \[WARN\] .* /{node}/alpha: non-finite value (nan|inf|-inf) "
+                         rf"rejected, .*\(published by /cns\)", up.output), up.output
+    assert re.search(rf"eye: \[WARN\] .* {inject}: malformed or non-finite JointState "
+                     rf"\(position \[nan\], velocity \[inf\], effort \[nan\]\) ignored.*"
+                     rf"\(published by /cns, /lateral_rectus\)", up.output), up.output
 
     data = read_bag(bag)
     for m in MUSCLES:

@@ -102,6 +102,20 @@ def test_console_script_resolves(exe, module, func):
     assert callable(getattr(mod, func, None)), f'{exe}: {module}.{func} is not callable'
 
 
+@pytest.mark.parametrize('exe', EXES)
+def test_every_executable_answers_help(exe):
+    """`ros2 run muscle_ros EXE --help` (the make setup wrapper in lib/muscle_ros, else
+    pip's script) prints its usage and exits 0, starting no node: the conductor used to
+    start one that died after run.discovery_timeout_s with a traceback."""
+    path = Path(sys.prefix) / 'lib' / PKG / exe
+    if not path.exists():
+        path = Path(sys.prefix) / 'bin' / exe
+    result = subprocess.run([str(path), '--help'], capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.startswith('usage:'), result.stdout
+    assert 'Traceback' not in result.stderr, result.stderr
+
+
 def test_installed_entry_points_match_setup_py():
     """The installed metadata is not stale (make setup re-runs pip on change)."""
     try:

@@ -473,3 +473,96 @@ def test_record_all_takes_every_topic_of_the_namespace(tmp_path, spawn, env):
     counts = message_counts(bag)
     assert counts.get("/rosout", 0) > 0                     # the nodes' log, found as it appeared
     assert counts[EYE] == 601                               # the graph's topics, whole
+
+
+# --------------------------------------------------------------------------------------
+# a ROS user's pass (issue 16, item 5): remaps, a controller of one's own, one-line errors
+
+PLAIN_PD = REPO / "examples/plain_controller/plain_pd.py"
+
+
+def test_a_remapped_topic_is_recorded_and_counted_under_its_new_name(tmp_path, spawn, env):
+    """``--ros-args -r /eye/joint_states:=/eye_states`` with --record: every node, the
+    conductor and the recorder follow the rule (the bag holds /eye_states, whole); the
+    run directory goes to --log-dir and stays, the nodes' INFO lines in it."""
+    config = write_config(tmp_path, duration=1.0)
+    bag, logs = tmp_path / "bag", tmp_path / "logs"
+    up = Bringup(spawn, env, config, "--record", bag, "--log-dir", logs,
+                 "--ros-args", "-r", "/eye/joint_states:=/eye_states", keep_logs=False)
+    assert up.wait() == 0, up.output
+    counts = message_counts(bag)
+    assert counts.get("/eye_states") == 201 and EYE not in counts, counts
+    assert "recorded 2412 of the 2412 messages published on 12 topics" in up.output, up.output
+    assert re.search(r"conductor: \[INFO\] .*graph ready: 7 nodes; stepped run of 1 s",
+                     up.output), up.output                   # said on the terminal
+    assert up.run_dir == logs and "graph ready" in (logs / "conductor.log").read_text()
+    reports = up.reports()
+    assert reports["eye"]["published"] == {"/eye_states": 201}, reports["eye"]
+
+
+def test_the_plain_rclpy_controller_drives_a_stepped_graph(tmp_path, spawn, env):
+    """examples/plain_controller/plain_pd.py (no muscle_ros import) in the slot, under a
+    relative namespace: one α per muscle per released tick, tick k computed from the eye
+    and target of tick k − 1 (the law replayed on the bag is the bag's α to the bit)."""
+    env["PATH"] = f"{Path(sys.executable).parent}{os.pathsep}{env.get('PATH', '')}"  # its #!
+    config = write_config(tmp_path, duration=2.0, run={"layout": "single"})
+    bag = tmp_path / "bag"
+    up = Bringup(spawn, env, config, "--record", bag, "--namespace", "left_eye",
+                 "--controller", PLAIN_PD.relative_to(REPO))
+    assert up.wait() == 0, up.output
+    assert "graph ready: 6 nodes, controller /left_eye/cns; stepped run of 2 s" in up.output
+    ns = "/left_eye"
+    data = read_bag(bag, [f"{ns}/eye/joint_states", f"{ns}/cns/target",
+                          *(muscle_topic(m, "alpha", ns) for m in ("medial_rectus",
+                                                                   "lateral_rectus"))])
+    eye = [(m.position[0], m.velocity[0]) for _, m in data[f"{ns}/eye/joint_states"]]
+    target = [m.data for _, m in data[f"{ns}/cns/target"]]
+    assert len(eye) == len(target) == 401
+    sys.path.insert(0, str(PLAIN_PD.parent))
+    try:
+        import plain_pd
+    finally:
+        sys.path.remove(str(PLAIN_PD.parent))
+    for muscle, direction in (("medial_rectus", 1), ("lateral_rectus", -1)):
+        alpha = [m.data for _, m in data[muscle_topic(muscle, "alpha", ns)]]
+        assert alpha == [plain_pd.REST] + [plain_pd.alpha(theta, omega, t, direction)
+                                           for (theta, omega), t in zip(eye, target)][:400]
+    assert 0.0 < eye[-1][0] < 0.05                          # on its way to the 0.05 rad target
+
+
+def test_no_controller_is_one_line_naming_the_topic(tmp_path, spawn, env):
+    config = write_config(tmp_path, run={"controller": "none", "discovery_timeout_s": 8.0})
+    up = Bringup(spawn, env, config)
+    assert up.wait() == 1, up.output
+    line = up.find(r"^error: graph not ready after run.discovery_timeout_s = 8 s: .*")
+    assert line, up.output
+    assert "no controller publishes /medial_rectus/alpha (std_msgs/msg/Float64)" in \
+        line[1].group(0) and "docs/controller.md" in line[1].group(0), up.output
+    assert "Traceback" not in up.output and "conducted:=true" not in up.output, up.output
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL])
+def test_a_controller_started_by_hand_is_named_by_its_node(tmp_path, spawn, env, sig):
+    """`--controller none` and the plain controller started beside as /my_pd: the graph
+    starts on its graph/ready; stopped mid-run it is named as /my_pd (SIGTERM: its
+    publishers leave, the run ends at once; SIGKILL: its participant lingers for the DDS
+    lease, the stall lines name it)."""
+    config = write_config(tmp_path, duration=300.0, run={"controller": "none",
+                                                         "stall_timeout_s": 6.0})
+    controller = spawn([sys.executable, str(PLAIN_PD), "--ros-args", "-r", "__node:=my_pd",
+                        "-p", f"config:={config}"], env=env, stderr=subprocess.PIPE, text=True)
+    bag = tmp_path / "bag"
+    up = Bringup(spawn, env, config, "--record", bag)
+    up.wait_ticks(bag)
+    assert "controller /my_pd; stepped run" in up.output, up.output
+    os.kill(controller.pid, sig)
+    assert up.wait() == 1, up.output
+    if sig == signal.SIGTERM:
+        assert re.search(r"error: controller /my_pd is gone: no publisher of "
+                         r"/medial_rectus/alpha", up.output), up.output
+    else:
+        assert re.search(r"waiting \d+ s for controller /my_pd", up.output), up.output
+        assert re.search(r"error: (stalled: .*held back by controller /my_pd|"
+                         r"controller /my_pd is gone)", up.output), up.output
+    assert " cns" not in up.output.replace("cns/target", ""), up.output
+    assert message_counts(bag)[EYE] > 20                     # the bag is closed and readable
