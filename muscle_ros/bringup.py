@@ -30,6 +30,7 @@ import ctypes
 import functools
 import json
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -292,6 +293,10 @@ def resolve(config_path=None, overlays=(), offline=False, ros_args=(), **options
     return config
 
 
+CONDUCTOR_LOGGER = re.compile(r"\[(\w+\.)*conductor\]: ")
+"""The conductor's logger in a log line (``[left_eye.conductor]: ``, under a namespace)."""
+
+
 class Relay:
     """Prints what the bring-up's user should see while the run goes on: the conductor's
     "graph ready" and progress lines and the warnings and errors every child logs (the
@@ -315,6 +320,8 @@ class Relay:
     def poll(self, duration_s: float):
         for child in self.children:
             for line in self._new_lines(child.log):
+                if "[ERROR]" in line and CONDUCTOR_LOGGER.search(line):
+                    continue                      # its summary's error, said once at the end
                 if "[WARN]" in line or "[ERROR]" in line or "]: graph ready" in line:
                     self.log(f"  {child.name}: {line.strip()}")
             for line in self._new_lines(child.out):
