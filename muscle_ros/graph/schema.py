@@ -76,8 +76,8 @@ RUN = {
                         "(a path, a name on PATH, or `package/executable` from the ament index), "
                         "or `none` to leave the slot to a node you start"),
     "namespace": Field(str, "", "", "ROS namespace of the whole graph (`/left_eye`); topics are "
-                       "relative to it; a relative one (`left_eye`) is made absolute, as ROS "
-                       "does", namespace, "empty or a namespace like /left_eye"),
+                       "relative to it", namespace, "empty or a namespace like /left_eye "
+                       "(a relative one is made absolute, as ROS does)"),
     "discovery_range": Field(str, "LOCALHOST", "", "ROS_AUTOMATIC_DISCOVERY_RANGE for the "
                              "graph", one_of("LOCALHOST", "SUBNET", "OFF", "SYSTEM_DEFAULT"),
                              "LOCALHOST|SUBNET|OFF|SYSTEM_DEFAULT"),
