@@ -18,6 +18,11 @@ SIGTERM: the nodes handle it as SIGINT, and a child still importing ends quietly
 of with a KeyboardInterrupt traceback) with PR_SET_PDEATHSIG = SIGTERM, so a SIGKILLed
 bring-up takes its children (and the recorder, which closes its bag on SIGTERM) with it.
 
+The terminal gets the conductor's "graph ready" line, its progress and errors, and every
+child's warnings and errors; the other INFO lines stay in the run directory (a temporary
+one, removed at the end unless ``--keep-logs`` or the run failed; ``--log-dir DIR`` puts it
+at DIR and keeps it).
+
 At the end it reads every node's exit report (one JSON line, see
 ``BlockNode.fault_report``): the bad input each block handled, and what each published,
 compared with the recorder's counts — in stepped mode a message missing from the bag is

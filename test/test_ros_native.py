@@ -530,6 +530,26 @@ def test_the_plain_rclpy_controller_drives_a_stepped_graph(tmp_path, spawn, env)
     assert 0.0 < eye[-1][0] < 0.05                          # on its way to the 0.05 rad target
 
 
+def test_the_plain_rclpy_controller_drives_a_realtime_graph(tmp_path, spawn, env):
+    """The same example in a realtime run, started beside the bring-up under a name of its
+    own: its wall-clock timer drives the muscles (reliable, keep-last 10 matches the
+    graph's readers), the eye moves toward the target."""
+    config = write_config(tmp_path, duration=3.0, run={"mode": "realtime", "layout": "single",
+                                                       "controller": "none"})
+    controller = spawn([sys.executable, str(PLAIN_PD), "--ros-args", "-r", "__node:=my_pd",
+                        "-p", f"config:={config}"], env=env, stderr=subprocess.PIPE, text=True)
+    bag = tmp_path / "bag"
+    up = Bringup(spawn, env, config, "--record", bag)
+    assert up.wait() == 0, up.output
+    assert spawn.stop(controller) == 0, controller.stderr.read()
+    assert "controller /my_pd; realtime run" in up.output, up.output
+    data = read_bag(bag, [EYE, muscle_topic("medial_rectus", "alpha")])
+    alpha = [m.data for _, m in data[muscle_topic("medial_rectus", "alpha")]]
+    assert len(alpha) > 100 and all(0.0 <= a <= 90.0 for a in alpha)
+    assert max(alpha) > 60.0                                 # pulled toward the 0.05 rad target
+    assert data[EYE][-1][1].position[0] > 0.0
+
+
 def test_no_controller_is_one_line_naming_the_topic(tmp_path, spawn, env):
     config = write_config(tmp_path, run={"controller": "none", "discovery_timeout_s": 8.0})
     up = Bringup(spawn, env, config)
