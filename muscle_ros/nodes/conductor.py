@@ -22,19 +22,19 @@ Every second it looks for publishers from outside the graph on the graph's topic
 names each once (stepped: their QoS keeps them out; realtime: their messages mix in). A
 controller that is not ours is named by its ROS node (``/my_pd``), not by the slot's name,
 and when the publisher of its α topic is gone (the node exited) the run ends with an error
-naming it.
+naming it. Every ``progress_s`` (parameter, default PROGRESS_S) it prints a progress line
+for the bring-up. The saccade target (:class:`~muscle_ros.graph.blocks.TargetBlock`) runs in
+this process as a second node.
 
 Topic names are the graph's after the ``--ros-args -r`` rules this process was given (the
 same for every node of the bring-up): what it subscribes, counts, names and sends in
 ``graph/start`` is the remapped name.
-Every ``progress_s`` (parameter, default PROGRESS_S) it prints a progress line for the
-bring-up. The saccade target
-(:class:`~muscle_ros.graph.blocks.TargetBlock`) runs in this process as a second node.
 """
 from __future__ import annotations
 
 import json
 import os
+import sys
 import time
 
 from rcl_interfaces.msg import ParameterDescriptor
@@ -419,7 +419,6 @@ of every node (stepped); out graph/start, /clock (stepped), cns/target
 
 
 def main(argv=None):
-    import sys
     if wants_help(sys.argv if argv is None else argv):
         print(USAGE)
         raise SystemExit(0)
