@@ -574,7 +574,7 @@ def test_a_controller_started_by_hand_is_named_by_its_node(tmp_path, spawn, env,
     bag = tmp_path / "bag"
     up = Bringup(spawn, env, config, "--record", bag)
     up.wait_ticks(bag)
-    assert "controller /my_pd; stepped run" in up.output, up.output
+    up.wait_line(r"graph ready: 6 nodes, controller /my_pd; stepped run", timeout=30)
     os.kill(controller.pid, sig)
     assert up.wait() == 1, up.output
     if sig == signal.SIGTERM:
