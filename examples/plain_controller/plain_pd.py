@@ -13,7 +13,9 @@ docs/controller.md in both timing modes:
 * **realtime** — a wall-clock timer at run.rate_hz publishes α on the latest inputs
   (rest until both arrived); reliable, keep-last 10.
 
-Run it in the slot (the bring-up starts it with ``-r __node:=cns -p config:=<the YAML>``):
+Run it in the slot (the bring-up starts it with ``-r __node:=cns -p config:=<the YAML>``;
+its ``#!`` runs the ``python3`` on PATH, which must import rclpy: the venv's, with
+``.venv/bin`` first on PATH, or a sourced ROS 2):
 
     muscle-ros up config/oculomotor.yaml --controller examples/plain_controller/plain_pd.py
 
