@@ -13,6 +13,7 @@ import signal
 import subprocess
 import sys
 import time
+import uuid
 from pathlib import Path
 
 import numpy as np
@@ -20,7 +21,7 @@ import pytest
 import yaml
 
 from graphtools import (EYE, RATE_HZ, REPO, Bringup, bag_series, muscle_topic, offline, pid_of,
-                        run_alpha_only_controller, run_env, tagged, write_config)
+                        run_alpha_only_controller, run_env, tagged, wait_until, write_config)
 from muscle_ros.bag import message_counts, read_bag
 
 pytestmark = pytest.mark.ros
@@ -481,23 +482,30 @@ def test_record_all_takes_every_topic_of_the_namespace(tmp_path, spawn, env):
 PLAIN_PD = REPO / "examples/plain_controller/plain_pd.py"
 
 
+def own_namespace() -> str:
+    """A relative namespace no other graph on the shared test domains uses (a graph on the
+    same domain and namespace mixes its α into a slot's readers)."""
+    return f"eye_{uuid.uuid4().hex[:8]}"
+
+
 def test_a_remapped_topic_is_recorded_and_counted_under_its_new_name(tmp_path, spawn, env):
     """``--ros-args -r /eye/joint_states:=/eye_states`` with --record: every node, the
     conductor and the recorder follow the rule (the bag holds /eye_states, whole); the
     run directory goes to --log-dir and stays, the nodes' INFO lines in it."""
-    config = write_config(tmp_path, duration=1.0)
+    ns = f"/{own_namespace()}"
+    config = write_config(tmp_path, duration=1.0, run={"namespace": ns})
     bag, logs = tmp_path / "bag", tmp_path / "logs"
     up = Bringup(spawn, env, config, "--record", bag, "--log-dir", logs,
-                 "--ros-args", "-r", "/eye/joint_states:=/eye_states", keep_logs=False)
+                 "--ros-args", "-r", f"{ns}/eye/joint_states:={ns}/eye_states", keep_logs=False)
     assert up.wait() == 0, up.output
     counts = message_counts(bag)
-    assert counts.get("/eye_states") == 201 and EYE not in counts, counts
+    assert counts.get(f"{ns}/eye_states") == 201 and f"{ns}{EYE}" not in counts, counts
     assert "recorded 2412 of the 2412 messages published on 12 topics" in up.output, up.output
     assert re.search(r"conductor: \[INFO\] .*graph ready: 7 nodes; stepped run of 1 s",
                      up.output), up.output                   # said on the terminal
     assert up.run_dir == logs and "graph ready" in (logs / "conductor.log").read_text()
     reports = up.reports()
-    assert reports["eye"]["published"] == {"/eye_states": 201}, reports["eye"]
+    assert reports["eye"]["published"] == {f"{ns}/eye_states": 201}, reports["eye"]
 
 
 def test_the_plain_rclpy_controller_drives_a_stepped_graph(tmp_path, spawn, env):
@@ -507,11 +515,12 @@ def test_the_plain_rclpy_controller_drives_a_stepped_graph(tmp_path, spawn, env)
     env["PATH"] = f"{Path(sys.executable).parent}{os.pathsep}{env.get('PATH', '')}"  # its #!
     config = write_config(tmp_path, duration=2.0, run={"layout": "single"})
     bag = tmp_path / "bag"
-    up = Bringup(spawn, env, config, "--record", bag, "--namespace", "left_eye",
+    relative = own_namespace()
+    up = Bringup(spawn, env, config, "--record", bag, "--namespace", relative,
                  "--controller", PLAIN_PD.relative_to(REPO))
     assert up.wait() == 0, up.output
-    assert "graph ready: 6 nodes, controller /left_eye/cns; stepped run of 2 s" in up.output
-    ns = "/left_eye"
+    ns = f"/{relative}"
+    assert f"graph ready: 6 nodes, controller {ns}/cns; stepped run of 2 s" in up.output
     data = read_bag(bag, [f"{ns}/eye/joint_states", f"{ns}/cns/target",
                           *(muscle_topic(m, "alpha", ns) for m in ("medial_rectus",
                                                                    "lateral_rectus"))])
@@ -534,29 +543,34 @@ def test_the_plain_rclpy_controller_drives_a_realtime_graph(tmp_path, spawn, env
     """The same example in a realtime run, started beside the bring-up under a name of its
     own: its wall-clock timer drives the muscles (reliable, keep-last 10 matches the
     graph's readers), the eye moves toward the target."""
+    ns = f"/{own_namespace()}"
     config = write_config(tmp_path, duration=3.0, run={"mode": "realtime", "layout": "single",
-                                                       "controller": "none"})
+                                                       "controller": "none", "namespace": ns})
     controller = spawn([sys.executable, str(PLAIN_PD), "--ros-args", "-r", "__node:=my_pd",
-                        "-p", f"config:={config}"], env=env, stderr=subprocess.PIPE, text=True)
+                        "-r", f"__ns:={ns}", "-p", f"config:={config}"], env=env,
+                       stderr=subprocess.PIPE, text=True)
     bag = tmp_path / "bag"
     up = Bringup(spawn, env, config, "--record", bag)
     assert up.wait() == 0, up.output
     assert spawn.stop(controller) == 0, controller.stderr.read()
-    assert "controller /my_pd; realtime run" in up.output, up.output
-    data = read_bag(bag, [EYE, muscle_topic("medial_rectus", "alpha")])
-    alpha = [m.data for _, m in data[muscle_topic("medial_rectus", "alpha")]]
+    assert f"controller {ns}/my_pd; realtime run" in up.output, up.output
+    alpha_topic, eye = muscle_topic("medial_rectus", "alpha", ns), f"{ns}{EYE}"
+    data = read_bag(bag, [eye, alpha_topic])
+    alpha = [m.data for _, m in data[alpha_topic]]
     assert len(alpha) > 100 and all(0.0 <= a <= 90.0 for a in alpha)
     assert max(alpha) > 60.0                                 # pulled toward the 0.05 rad target
-    assert data[EYE][-1][1].position[0] > 0.0
+    assert data[eye][-1][1].position[0] > 0.0
 
 
 def test_no_controller_is_one_line_naming_the_topic(tmp_path, spawn, env):
-    config = write_config(tmp_path, run={"controller": "none", "discovery_timeout_s": 8.0})
+    ns = f"/{own_namespace()}"
+    config = write_config(tmp_path, run={"controller": "none", "discovery_timeout_s": 8.0,
+                                         "namespace": ns})
     up = Bringup(spawn, env, config)
     assert up.wait() == 1, up.output
     line = up.find(r"^error: graph not ready after run.discovery_timeout_s = 8 s: .*")
     assert line, up.output
-    assert "no controller publishes /medial_rectus/alpha (std_msgs/msg/Float64)" in \
+    assert f"no controller publishes {ns}/medial_rectus/alpha (std_msgs/msg/Float64)" in \
         line[1].group(0) and "docs/controller.md" in line[1].group(0), up.output
     assert "Traceback" not in up.output and "conducted:=true" not in up.output, up.output
 
@@ -567,22 +581,26 @@ def test_a_controller_started_by_hand_is_named_by_its_node(tmp_path, spawn, env,
     starts on its graph/ready; stopped mid-run it is named as /my_pd (SIGTERM: its
     publishers leave, the run ends at once; SIGKILL: its participant lingers for the DDS
     lease, the stall lines name it)."""
-    config = write_config(tmp_path, duration=300.0, run={"controller": "none",
+    ns = f"/{own_namespace()}"
+    config = write_config(tmp_path, duration=300.0, run={"controller": "none", "namespace": ns,
                                                          "stall_timeout_s": 6.0})
     controller = spawn([sys.executable, str(PLAIN_PD), "--ros-args", "-r", "__node:=my_pd",
+                        "-r", f"__ns:={ns}", "-r", f"/clock:={ns}/clock",
                         "-p", f"config:={config}"], env=env, stderr=subprocess.PIPE, text=True)
     bag = tmp_path / "bag"
     up = Bringup(spawn, env, config, "--record", bag)
-    up.wait_ticks(bag)
-    up.wait_line(r"graph ready: 6 nodes, controller /my_pd; stepped run", timeout=30)
+    up.wait_running()
+    up.wait_line(rf"graph ready: 6 nodes, controller {ns}/my_pd; stepped run", timeout=30)
+    wait_until(lambda: (bag / "metadata.yaml").exists()
+               and message_counts(bag).get(f"{ns}{EYE}", 0) >= 20, 120, "20 ticks in the bag")
     os.kill(controller.pid, sig)
     assert up.wait() == 1, up.output
     if sig == signal.SIGTERM:
-        assert re.search(r"error: controller /my_pd is gone: no publisher of "
-                         r"/medial_rectus/alpha", up.output), up.output
+        assert re.search(rf"error: controller {ns}/my_pd is gone: no publisher of "
+                         rf"{ns}/medial_rectus/alpha", up.output), up.output
     else:
-        assert re.search(r"waiting \d+ s for controller /my_pd", up.output), up.output
-        assert re.search(r"error: (stalled: .*held back by controller /my_pd|"
-                         r"controller /my_pd is gone)", up.output), up.output
+        assert re.search(rf"waiting \d+ s for controller {ns}/my_pd", up.output), up.output
+        assert re.search(rf"error: (stalled: .*held back by controller {ns}/my_pd|"
+                         rf"controller {ns}/my_pd is gone)", up.output), up.output
     assert " cns" not in up.output.replace("cns/target", ""), up.output
-    assert message_counts(bag)[EYE] > 20                     # the bag is closed and readable
+    assert message_counts(bag)[f"{ns}{EYE}"] > 20            # the bag is closed and readable

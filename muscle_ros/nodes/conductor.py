@@ -170,8 +170,9 @@ class Conductor(Node):
         self.rest_ready_at = self.rest_ready_at or time.monotonic()
         self._name_controller()                         # its graph/ready under its own name
         names = {CONTROLLER, *(n.rsplit("/", 1)[-1] for n in self.controller_names)}
-        if (not any(self.ready.get(n, {}).get("conducted") for n in names)
-                and time.monotonic() - self.rest_ready_at < CONTROLLER_GRACE_S):
+        self.in_grace = (not any(self.ready.get(n, {}).get("conducted") for n in names)
+                         and time.monotonic() - self.rest_ready_at < CONTROLLER_GRACE_S)
+        if self.in_grace:
             missing.append(f"controller ({self.config.run['controller']}) not ready")
         return missing
 
@@ -211,8 +212,9 @@ class Conductor(Node):
                 + (f" ({'; '.join(where)})" if where else ""))
 
     def _wait_for_graph(self):
-        missing = self.unmatched()
-        if missing and time.monotonic() > self.discovery_deadline:
+        self.in_grace = False
+        missing = self.unmatched()         # the grace, bounded, may run past the deadline
+        if missing and time.monotonic() > self.discovery_deadline and not self.in_grace:
             self.discovery.cancel()
             self.error = self._not_ready(missing)
             self.get_logger().error(self.error)
