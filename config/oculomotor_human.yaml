@@ -15,7 +15,7 @@ delays:
   afferent_ms: 0.0
 eye:
   inertia: 4.32e-7      # J = (2/5) m r², m = 7.5 g, r = 12 mm
-  damping: 3.034e-4     # β = k·0.1 s: one Voigt element of the orbit with a 0.1 s time constant
+  damping: 1.2e-3       # β = k·0.4 s: one Voigt element; with the muscles the plant's time constant is r/k (docs/physiology.md)
   radius: 0.012         # R = globe radius, 12 mm
   stiffness: 3.034e-3   # k, orbital elasticity 0.45 gf/deg at r = 12 mm
   initial_angle: 0.0
@@ -26,33 +26,37 @@ muscles:
   - name: medial_rectus
     direction: 1
     neutral_length: 1.0   # primary position at the optimal length
-    initial_alpha: 10.0   # = cns.co_contraction: at rest from t = 0
+    initial_alpha: 100.0  # = cns.mn_rate_primary_pps: at rest from t = 0 [spikes/s]
     max_force: 2.0        # F_o [N]
     optimal_length: 0.04  # L_o [m]
     activation: true
     activation_time_constant_s: 0.005
     deactivation_time_constant_s: 0.01
     force_velocity: true
+    motoneuron_pool: true # α: the pool's mean rate in spikes/s (models/motoneuron_pool.py)
   - name: lateral_rectus
     direction: -1
     neutral_length: 1.0
-    initial_alpha: 10.0
+    initial_alpha: 100.0
     max_force: 2.0
     optimal_length: 0.04
     activation: true
     activation_time_constant_s: 0.005
     deactivation_time_constant_s: 0.01
     force_velocity: true
+    motoneuron_pool: true # α: the pool's mean rate in spikes/s (models/motoneuron_pool.py)
 spindle:
   optimal_length_mm: 40.0   # = muscles[].optimal_length
   reference_length: 0.7     # stretch ≥ 2.5 mm (L̄) down to L = 0.7625 (θ = 45°)
 cns:
-  controller: saccade_generator
+  controller: burst_generator   # graph/burst.py: B = B_m(1 − e^(−ME/m0)), α = R0 ± (k·N + r·B)
   targets:                  # [t s, θ* rad]
     - [0.0, 0.0]
     - [0.1, 0.1745]         # 10° towards the medial rectus
     - [0.8, -0.1745]        # 20° back across the midline
     - [1.5, 0.0]
-  co_contraction: 10.0      # α of both muscles in the primary position [pps]
+  mn_rate_primary_pps: 100.0        # R0 [spikes/s]
+  mn_position_gain_pps_deg: 4.75    # k [spikes/s per °]
+  mn_velocity_gain_pps_deg_s: 1.0   # r [spikes/s per °/s]
   gamma: 0.0
   latency_s: 0.2

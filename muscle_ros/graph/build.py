@@ -11,13 +11,15 @@ list itself comes from the config file).
 from __future__ import annotations
 
 from ..models.eye import explicit_rate_limit
+from ..models.motoneuron_pool import MotoneuronPool
 from ..models.spindle import ExtendedSpindle
 from .blocks import (EyeBlock, GtoBlock, MuscleBlock, SpikingBlock, SpindleBlock, TargetBlock,
-                     delay_ticks)
+                     delay_ticks, muscle_model)
 from .cns import CnsBlock
 from .dynamic_muscle import DynamicMuscleBlock
 from .experiment import ImposedStretchBlock, TonicDriveBlock
 from .kinds import kind, register_kind
+from .burst import BurstGeneratorBlock
 from .saccade import SaccadeGeneratorBlock
 from .schema import CNS, CNS_SACCADE, SPINAL_DELAYS, Config, ConfigError
 from .spinal import DescendingCommands, SpinalSegmentBlock
@@ -256,6 +258,8 @@ def _controller_block(config: Config):
     c, s = config.cns, config.spindle
     if c["controller"] == "saccade_generator":
         return saccade_block(config)
+    if c["controller"] == "burst_generator":
+        return burst_block(config)
     if c["controller"] == "tonic":
         return TonicDriveBlock([m["name"] for m in config.muscles], c["co_contraction"],
                                c["gamma"])
@@ -279,18 +283,48 @@ def dynamic_muscle_block(config: Config, name: str, impedance=None) -> DynamicMu
                   if m["activation"] else None)
     return DynamicMuscleBlock(**_muscle_keywords(config, m), max_force=m["max_force"],
                               optimal_length=m["optimal_length"], activation=activation,
+                              pool=motoneuron_pool(m),
                               force_velocity=m["force_velocity"],
                               impedance=(config.eye["coupling"] == "impedance"
                                          if impedance is None else impedance))
 
 
+def motoneuron_pool(m: dict):
+    """The MotoneuronPool of muscle entry ``m`` (models/motoneuron_pool.py), or None."""
+    if not m["motoneuron_pool"]:
+        return None
+    return MotoneuronPool(muscle_model(m["model"]),
+                          m["pool_threshold_spread_pps"], m["pool_half_rate_pps"],
+                          m["pool_exponent"], m["pool_ceiling_pps"], m["neutral_length"])
+
+
+BURST_KEYS = ("burst_max_rad_s", "burst_saturation_rad", "mn_rate_primary_pps",
+              "mn_position_gain_pps_deg", "mn_velocity_gain_pps_deg_s")
+"""The burst generator's own cns keys (the inverse generator does not take them)."""
+
+
+def burst_block(config: Config) -> BurstGeneratorBlock:
+    """The burst generator of the human preset (graph/burst.py)."""
+    c, s, e = config.cns, config.spindle, config.eye
+    return BurstGeneratorBlock(
+        config.muscles, e["radius"] / config.muscles[0]["optimal_length"],
+        s["optimal_length_mm"], s["reference_length"], e["initial_angle"],
+        **{k: c[k] for k in ("gamma", "latency_s", "burst_max_rad_s", "burst_saturation_rad",
+                             "burst_end_rad", "mn_rate_primary_pps", "mn_position_gain_pps_deg",
+                             "mn_velocity_gain_pps_deg_s", "angle_limit_rad")})
+
+
 def saccade_block(config: Config) -> SaccadeGeneratorBlock:
     c, s, e = config.cns, config.spindle, config.eye
+    if any(m["motoneuron_pool"] for m in config.muscles):
+        raise ConfigError(f"{config.source}: cns.controller: saccade_generator inverts the "
+                          f"0..120 pps muscle model; with muscles[].motoneuron_pool use "
+                          f"burst_generator")
     return SaccadeGeneratorBlock(
         config.muscles, e["radius"], e["stiffness"], e["damping"], s["optimal_length_mm"],
         s["reference_length"], e["initial_angle"],
         **{k: c[k] for k in ("co_contraction", "gamma", "gate_rad")},
-        **{k: c[k] for k in CNS_SACCADE if k != "controller"})
+        **{k: c[k] for k in CNS_SACCADE if k != "controller" and k not in BURST_KEYS})
 
 
 @register_kind("target", order=0, executable=False, keys=(*_TIMING, "cns.targets"))

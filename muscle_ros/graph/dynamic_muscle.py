@@ -20,6 +20,12 @@ derivatives analytic on its branch, ∂F_ISO/∂L a central difference of ``net_
 step :data:`LENGTH_STEP`, so any force model of the schema linearizes; K's length part is
 0 where ``length_policy: clip`` clips L.
 
+With ``pool`` (``muscles[].motoneuron_pool``) α is the mean rate of the muscle's motoneuron
+pool in spikes/s as recorded, and u = pool.excitation(α) (recruitment and rate coding,
+:mod:`muscle_ros.models.motoneuron_pool`) replaces clip(α/120, 0, 1); α in [0, ceiling] is
+valid, NaN/±inf is replaced by the last valid rate and counted, a negative rate or one above
+the ceiling is clamped and counted (the node warns once per second while it grows).
+
 Input range: with activation on, α up to :data:`RATE_LIMIT` is valid (ocular motoneurons
 burst far above 120 pps) and saturates the excitation; beyond it, or negative, α is
 clamped and counted. Off, α is clamped to [0, 120] pps as in MuscleBlock.
@@ -57,19 +63,25 @@ class DynamicMuscleBlock(MuscleBlock):
     L_o per rad (R / L_o)."""
 
     def __init__(self, *, max_force, optimal_length, activation, force_velocity,
-                 impedance=False, **muscle):
+                 impedance=False, pool=None, **muscle):
         super().__init__(**muscle)
+        self.pool = pool
         self.arm = muscle["direction"] * muscle["radius"] / optimal_length
         self.max_force = max_force
         self.time_constants = activation
         self.force_velocity = force_velocity
-        self.rate_range = (0.0, RATE_LIMIT) if activation else ALPHA_RANGE
+        self.rate_range = ((0.0, pool.ceiling) if pool is not None
+                           else (0.0, RATE_LIMIT) if activation else ALPHA_RANGE)
         self.impedance = impedance
 
     def initial_state(self) -> DynamicMuscleState:
-        a = excitation(self.initial_alpha) if self.time_constants else 0.0
+        a = self._excitation(self.initial_alpha) if self.time_constants else 0.0
         return DynamicMuscleState((self.initial_alpha,) * self.efferent_ticks,
                                   self.initial_alpha, a, Counters())
+
+    def _excitation(self, alpha):
+        """u [1]: through the motoneuron pool, or clip(α/120, 0, 1)."""
+        return self.pool.excitation(alpha) if self.pool is not None else excitation(alpha)
 
     def _rate(self, alpha, a):
         return activated_rate(a) if self.time_constants else min(alpha, ALPHA_RANGE[1])
@@ -115,7 +127,7 @@ class DynamicMuscleBlock(MuscleBlock):
         line, applied = delayed(state.alpha_line, alpha)
         a = state.activation
         if self.time_constants:
-            a = activation_step(a, excitation(applied), dt, *self.time_constants)
+            a = activation_step(a, self._excitation(applied), dt, *self.time_constants)
         eye = inputs["eye"]
         sample, counters = self._sample(self._rate(applied, a), eye.position, eye.velocity,
                                         counters)

@@ -16,6 +16,8 @@ from typing import Any, Callable
 
 import yaml
 
+from ..models.motoneuron_pool import RANGES as POOL_RANGES
+
 
 class ConfigError(ValueError):
     """A configuration file is invalid; the message names file and key."""
@@ -126,8 +128,9 @@ MUSCLE = {
                    "control|control_published|evaluation"),
     "length_policy": Field(str, "clip", "", "L outside [0.4, 1.5] L_o: `clip` (counted) or "
                            "`extrapolate`", one_of("clip", "extrapolate"), "clip|extrapolate"),
-    "initial_alpha": Field(float, 0.0, "pps", "α before the first command", lambda a: 0 <= a <= 120,
-                           "0..120"),
+    "initial_alpha": Field(float, 0.0, "pps", "α before the first command (with "
+                           "motoneuron_pool: up to pool_ceiling_pps)", lambda a: 0 <= a <= 1000,
+                           "0..120 (pool: 0..pool_ceiling_pps)"),
     "max_force": Field(float, 1.0, "F_o", "F_o: the force is F_o·F_ISO(α, L)·F_V; 1 keeps forces "
                        "in F_o (paper); N in SI presets", positive, "> 0"),
     "optimal_length": Field(float, 1.0, "L_o", "L_o: L = L_i0 − d R θ / L_o; 1 keeps lengths in "
@@ -141,6 +144,21 @@ MUSCLE = {
                                           TIME_CONSTANT_DOC),
     "force_velocity": Field(bool, False, "", "multiply by Brown's F_V(L, L̇) (Virtual Muscle "
                             "coefficients, docs/model.md)"),
+    "motoneuron_pool": Field(bool, False, "", "α is the mean rate of the muscle's motoneuron "
+                             "pool [spikes/s, as recorded]; a pool (recruitment + rate coding) "
+                             "gives the excitation (models/motoneuron_pool.py); needs activation"),
+    "pool_threshold_spread_pps": Field(float, 140.0, "pps", "Δ: recruitment offsets spread over "
+                                       "±Δ (thresholds over eye position, ±Δ/k)",
+                                       within(*POOL_RANGES["pool_threshold_spread_pps"]),
+                                       "in [0, 400]"),
+    "pool_half_rate_pps": Field(float, 600.0, "pps", "r_h: a unit's rate at half its tension "
+                                "(rate coding)", within(*POOL_RANGES["pool_half_rate_pps"]),
+                                "in [50, 1000]"),
+    "pool_exponent": Field(float, 2.3, "", "n of the rate coding r^n/(r^n + r_h^n)",
+                           within(*POOL_RANGES["pool_exponent"]), "in [1, 6]"),
+    "pool_ceiling_pps": Field(float, 600.0, "pps", "highest rate a unit fires; α above it is "
+                              "clamped and counted", within(*POOL_RANGES["pool_ceiling_pps"]),
+                              "in [200, 1000]"),
 }
 SPINDLE = {
     "optimal_length_mm": Field(float, 40.0, "mm", "L_o, converts L/L_o to spindle stretch",
@@ -256,8 +274,8 @@ CNS_SACCADE = {
                         "generator, keys below; graph/saccade.py) or `tonic` (α = "
                         "co_contraction and γ = gamma, constant: the descending drive of "
                         "reflex experiments, docs/spinal.md)",
-                        one_of("pi_spindle", "saccade_generator", "tonic"),
-                        "pi_spindle|saccade_generator|tonic"),
+                        one_of("pi_spindle", "saccade_generator", "burst_generator", "tonic"),
+                        "pi_spindle|saccade_generator|burst_generator|tonic"),
     "latency_s": Field(float, 0.2, "s", "saccade_generator: target change → burst onset",
                        non_negative, ">= 0"),
     "burst_gain": Field(float, 10.68, "rad/s", "saccade_generator: g of the burst's peak "
@@ -289,6 +307,20 @@ CNS_SACCADE = {
     "calibration_rate_rad_s": Field(float, 0.00175, "rad/s", "saccade_generator: fastest "
                                     "change of the step bias (0.1°/s: the drift stays in the "
                                     "spindle dead-band)", positive, "> 0"),
+    "burst_max_rad_s": Field(float, 10.5, "rad/s", "burst_generator: B_m, the burst's "
+                             "saturation B_m(1 − e^(−ME/m0)) in eye-velocity units",
+                             within(1.0, 30.0), "in [1, 30]"),
+    "burst_saturation_rad": Field(float, 0.14, "rad", "burst_generator: m0, the motor error "
+                                  "of the burst's saturation", within(0.005, 0.5),
+                                  "in [0.005, 0.5]"),
+    "mn_rate_primary_pps": Field(float, 100.0, "pps", "burst_generator: R0, motoneuron rate at "
+                                 "the primary position", within(0.0, 300.0), "in [0, 300]"),
+    "mn_position_gain_pps_deg": Field(float, 4.75, "pps/°", "burst_generator: k, position "
+                                      "sensitivity (integrator pathway)", within(0.5, 20.0),
+                                      "in [0.5, 20]"),
+    "mn_velocity_gain_pps_deg_s": Field(float, 1.0, "pps/(°/s)", "burst_generator: r, velocity "
+                                        "sensitivity (direct pathway)", within(0.05, 5.0),
+                                        "in [0.05, 5]"),
     "angle_limit_rad": Field(float, MAX_SACCADE_ANGLE, "rad", "saccade_generator: targets "
                              "are checked against it; the static inverse must hold every "
                              "angle within it", lambda a: 0 < a <= MAX_SACCADE_ANGLE,
@@ -384,13 +416,29 @@ def _targets(targets, where: str) -> list:
 
 def _check_saccade_targets(cns: dict) -> None:
     """With the saccade generator, every target within ±angle_limit_rad."""
-    if cns["controller"] != "saccade_generator":
+    if cns["controller"] not in ("saccade_generator", "burst_generator"):
         return
     for i, (_, theta) in enumerate(cns["targets"]):
         if abs(theta) > cns["angle_limit_rad"]:
             raise ConfigError(f"cns.targets[{i}]: {theta!r} rad is beyond cns.angle_limit_rad "
                               f"= {cns['angle_limit_rad']!r} rad (the saccade preset's "
                               f"validity range)")
+
+
+def _check_pools(sections: dict) -> None:
+    """A motoneuron pool needs activation dynamics; α at rest within its ceiling (or 120)."""
+    for i, m in enumerate(sections["muscles"]):
+        top = m["pool_ceiling_pps"] if m["motoneuron_pool"] else 120.0
+        if m["initial_alpha"] > top:
+            raise ConfigError(f"muscles[{i}].initial_alpha: {m['initial_alpha']!r} is not in "
+                              f"0..{top:g} pps")
+        if m["motoneuron_pool"] and not m["activation"]:
+            raise ConfigError(f"muscles[{i}].motoneuron_pool: needs activation: true (the "
+                              f"pool's output is the excitation of the activation dynamics)")
+    pools = {m["motoneuron_pool"] for m in sections["muscles"]}
+    if True in pools and sections["spinal"]["enabled"]:
+        raise ConfigError("spinal.enabled: the spinal segment sums rates on the paper's "
+                          "0..120 pps scale; it does not take muscles[].motoneuron_pool rates")
 
 
 def _check_stretch(stretch: dict, names: list) -> None:
@@ -442,6 +490,7 @@ def validate(data: dict, source: str = "<dict>") -> Config:
             raise ConfigError("muscles: names must be unique")
         if not {1, -1} <= {m["direction"] for m in sections["muscles"]}:
             raise ConfigError("muscles: need at least one muscle of each direction (+1 and -1)")
+        _check_pools(sections)
         _check_saccade_targets(sections["cns"])
         _check_stretch(sections["stretch"], names)
         _check_groups(sections["run"])

@@ -41,7 +41,7 @@ MAX_FINAL_ERROR_DEG = 0.5     # final error ≤ 0.5° at onset + 150 ms
 def saccade_config(config: Config, amplitude_deg: float) -> Config:
     """``config`` with the single step 0 → A and a run of STEP_TIME_S + WINDOW_S."""
     data = config.as_dict()
-    if data["cns"]["controller"] != "saccade_generator":
+    if data["cns"]["controller"] not in ("saccade_generator", "burst_generator"):
         raise ConfigError(f"{config.source}: cns.controller: the saccades command needs "
                           f"saccade_generator, got {data['cns']['controller']!r}")
     data["cns"]["targets"] = [[0.0, 0.0], [STEP_TIME_S, math.radians(amplitude_deg)]]
