@@ -1,0 +1,132 @@
+"""Issue 18: the human preset's motoneuron interface (spikes/s as recorded, a pool between
+rate and activation), the feedback-free rate-code controller of examples/, bad input."""
+import importlib.util
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from muscle_ros.graph import build
+from muscle_ros.graph.blocks import SCALAR, Port, muscle_topics
+from muscle_ros.graph.schema import ConfigError, load, validate
+from muscle_ros.graph.simulate import run
+from muscle_ros.graph.topology import Topology
+from muscle_ros.models.motoneuron_pool import pool_fraction
+
+REPO = Path(__file__).resolve().parents[1]
+HUMAN = REPO / "config/oculomotor_human.yaml"
+EXAMPLE = REPO / "examples/rate_code_controller/rate_code_controller.py"
+
+
+def example():
+    spec = importlib.util.spec_from_file_location("rate_code_controller", EXAMPLE)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+class CodeBlock:
+    """The example's law (imported from it) as a CNS block: no inputs, no feedback."""
+
+    def __init__(self, config, targets, law):
+        self.name, self.inputs, self.targets, self.law = "cns", {}, targets, law
+        self.outputs = {m["name"]: Port(muscle_topics(m["name"])["alpha"], SCALAR)
+                        for m in config.muscles}
+
+    def initial_state(self):
+        return 0
+
+    def initial_outputs(self, state):
+        return self.law.rates(*self.law.coded(0.0, self.targets))
+
+    def step(self, state, inputs, dt):
+        return state + 1, self.law.rates(*self.law.coded((state + 1) * dt, self.targets))
+
+
+def coded_run(targets, start_deg, duration):
+    """θ, ω [°, °/s] of the human preset's plant driven by the example's code."""
+    law = example()
+    data = load(HUMAN).as_dict()
+    data["run"].update(controller="none", duration_s=duration)
+    data["eye"]["initial_angle"] = math.radians(start_deg)
+    rest = law.rates(start_deg, 0.0)
+    for m in data["muscles"]:
+        m["initial_alpha"] = rest[m["name"]]
+    config = validate(data)
+    trace = run([n.block for n in Topology(config).nodes] + [CodeBlock(config, targets, law)],
+                config.steps, config.dt)
+    eye = trace["eye/joint_states"]
+    return (np.degrees([s.position for s in eye]), np.degrees([s.velocity for s in eye]),
+            trace)
+
+
+def test_the_example_imports_nothing_of_muscle_ros():
+    text = EXAMPLE.read_text()
+    assert "muscle_ros" not in "".join(line for line in text.splitlines()
+                                       if line.lstrip().startswith(("import", "from")))
+    law = example()
+    assert law.rates(10.0, 0.0) == {"medial_rectus": 147.5, "lateral_rectus": 52.5}
+    assert law.rates(0.0, -400.0)["medial_rectus"] == 0.0          # clipped at 0
+
+
+@pytest.mark.parametrize("angle", [-20.0, -10.0, 10.0, 20.0])
+def test_the_rate_code_holds_the_coded_angle(angle):
+    """R = 100 ± 4.75·θ from rest at θ: the eye stays within 20 % (at least 2°) of θ."""
+    theta, _, _ = coded_run([(0.0, angle)], angle, 1.0)
+    assert abs(theta[-1] - angle) <= max(0.2 * abs(angle), 2.0), theta[-1]
+
+
+@pytest.mark.parametrize("amplitude", [10.0, 20.0])
+def test_a_pulse_step_of_the_code_makes_a_saccade_of_the_coded_size(amplitude):
+    theta, omega, _ = coded_run([(0.0, 0.0), (0.05, amplitude)], 0.0, 0.6)
+    onset = int(np.flatnonzero(np.abs(omega) > 30.0)[0])
+    peak = onset + int(np.argmax(np.abs(omega[onset:])))
+    end = peak + int(np.flatnonzero(np.abs(omega[peak:]) < 30.0)[0])
+    assert abs(theta[end] - amplitude) <= 0.1 * amplitude, theta[end]
+    assert np.abs(omega).max() > 200.0                                  # a fast movement
+
+
+def test_bad_rates_are_clamped_or_held_and_counted_never_a_nan_force():
+    config = load(HUMAN)
+    block = build.muscle_block(config, "medial_rectus")
+    state = block.initial_state()
+    eye = build.eye_block(config)
+    view = eye.initial_outputs(eye.initial_state())["joint_states"]
+    forces = []
+    for alpha in (float("nan"), -50.0, 5000.0, float("inf"), 120.0):
+        state, out = block.step(state, {"alpha": alpha, "eye": view}, config.dt)
+        forces.append(out["state"].effort)
+    assert all(math.isfinite(f) for f in forces)
+    assert state.counters.rejected == 2 and state.counters.clamped == 2
+
+
+@pytest.mark.parametrize("key, value, message", [
+    ("pool_threshold_spread_pps", -1.0, "pool_threshold_spread_pps: -1.0 is not in [0, 400]"),
+    ("pool_half_rate_pps", 10.0, "pool_half_rate_pps: 10.0 is not in [50, 1000]"),
+    ("pool_exponent", 9.0, "pool_exponent: 9.0 is not in [1, 6]"),
+    ("pool_ceiling_pps", 100.0, "pool_ceiling_pps: 100.0 is not in [200, 1000]"),
+    ("initial_alpha", 700.0, "initial_alpha: 700.0 is not in 0..600 pps"),
+])
+def test_pool_parameters_outside_their_range_are_config_errors(key, value, message):
+    data = load(HUMAN).as_dict()
+    data["muscles"][0][key] = value
+    with pytest.raises(ConfigError, match=message.replace("[", r"\[").replace("]", r"\]")):
+        validate(data, "h.yaml")
+
+
+def test_the_spinal_segment_refuses_pool_rates_and_the_inverse_generator_too():
+    data = load(HUMAN).as_dict()
+    data["spinal"]["enabled"] = True
+    with pytest.raises(ConfigError, match="spinal.enabled: the spinal segment sums rates"):
+        validate(data)
+    data = load(HUMAN).as_dict()
+    data["cns"]["controller"] = "saccade_generator"
+    with pytest.raises(ConfigError, match="with muscles.*motoneuron_pool use burst_generator"):
+        build.cns_block(validate(data))
+
+
+def test_pool_fraction_is_monotonic_and_bounded():
+    rates = np.linspace(0.0, 600.0, 601)
+    p = pool_fraction(rates, 140.0, 600.0, 2.3, 600.0)
+    assert p[0] == 0.0 and p[-1] == pytest.approx(1.0) and np.all(np.diff(p) >= 0.0)
