@@ -226,7 +226,8 @@ def test_explicit_coupling_below_its_stability_limit_is_refused():
     and the paper preset have none."""
     from muscle_ros.graph.schema import ConfigError, load
     from muscle_ros.models.eye import explicit_rate_limit, explicit_spectral_radius
-    human = load(Path(__file__).resolve().parents[1] / "config/oculomotor_human.yaml")
+    # the issue-9 muscles (the preset's since issue 18 are slower: β, pool)
+    human = load(Path(__file__).resolve().parents[1] / "test/data/human_inverse_generator.yaml")
     data = human.as_dict()
     data["eye"]["coupling"] = "explicit"
     explicit = validate(data, "h.yaml")

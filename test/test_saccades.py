@@ -1,4 +1,6 @@
-"""Issue 9: the human preset, the saccade generator, its main sequence and its bad input."""
+"""Issue 9: the inverse-model saccade generator (test/data/human_inverse_generator.yaml, the
+human preset before issue 18), its main sequence and bad input; issue 17: the preset's
+1 kHz against 40 kHz (config/oculomotor_human.yaml)."""
 import copy
 import csv
 import json
@@ -22,7 +24,8 @@ from muscle_ros.tools.step_reference import (FINAL_TOLERANCE_DEG, PEAK_TOLERANCE
                                              deviations, reference)
 
 REPO = Path(__file__).resolve().parents[1]
-HUMAN = REPO / "config/oculomotor_human.yaml"
+HUMAN = REPO / "test/data/human_inverse_generator.yaml"
+PRESET = REPO / "config/oculomotor_human.yaml"
 CLI = [sys.executable, "-m", "muscle_ros.cli"]
 
 
@@ -68,11 +71,12 @@ def test_main_sequence_is_a_sequence(main_seq):
     assert v == sorted(v) and d == sorted(d)                  # both grow with amplitude
 
 
-def test_one_kilohertz_is_within_tolerance_of_40_kilohertz(human):
+def test_one_kilohertz_is_within_tolerance_of_40_kilohertz():
     """Issue 17: the preset at its 1 kHz (eye.coupling impedance): saccades of 5–40° within
     3 % of peak velocity and 0.1° of final position (θ at onset + 150 ms) of the same config
     with every node at 40 kHz, test/data/human_step_reference.json (its "command" remakes
     it; minutes of CPU, so not here). Measured: docs/numerics.md § Measured."""
+    human = load(PRESET)
     ref = json.loads((REPO / "test/data/human_step_reference.json").read_text())
     assert human.run["rate_hz"] == 1000.0 and human.eye["coupling"] == "impedance"
     assert ref["rate_hz"] == 40000.0 and ref["coupling"] == "impedance"

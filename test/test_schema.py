@@ -296,7 +296,8 @@ def test_a_rate_the_coupling_cannot_integrate_is_said(capsys, tmp_path):
     overlay = tmp_path / "explicit.yaml"
     overlay.write_text("eye:\n  coupling: explicit\n")
     proc = subprocess.run([sys.executable, "-m", "muscle_ros.cli", "simulate",
-                           str(REPO / "config/oculomotor_human.yaml"), "--overlay", str(overlay),
+                           str(REPO / "test/data/human_inverse_generator.yaml"), "--overlay",
+                           str(overlay),
                            "--out", str(tmp_path / "x.csv")], capture_output=True, text=True)
     assert proc.returncode == 2 and proc.stderr.count("\n") == 1, proc.stderr
     assert "run.rate_hz: 1000 Hz is below the 1641 Hz that eye.coupling explicit needs" \

@@ -161,9 +161,11 @@ def test_overlays_apply_in_order_and_by_muscle(tmp_path):
     assert config.spinal["enabled"] and config.spinal["ia_gain"] == 3.0
     assert [m["max_force"] for m in config.muscles] == [0.5, 0.8]
     assert config.source.endswith("a.yaml + " + str(second))
-    for name in PATHOLOGIES:                    # every shipped overlay validates on both presets
-        for preset in (PRESET, REPO / "config/oculomotor_human.yaml"):
-            load(preset, [SPINAL, REPO / f"config/overlays/{name}.yaml"])
+    for name in PATHOLOGIES:                    # every shipped overlay validates on the paper's
+        load(PRESET, [SPINAL, REPO / f"config/overlays/{name}.yaml"])
+    # the human preset's α are motoneuron-pool rates in spikes/s: the segment refuses them
+    with pytest.raises(ConfigError, match="spinal.enabled: the spinal segment sums rates"):
+        load(REPO / "config/oculomotor_human.yaml", [SPINAL])
 
 
 @pytest.mark.parametrize("text, message", [
