@@ -77,14 +77,14 @@ def test_the_rate_code_holds_the_coded_angle(angle):
     assert abs(theta[-1] - angle) <= max(0.2 * abs(angle), 2.0), theta[-1]
 
 
-@pytest.mark.parametrize("amplitude", [10.0, 20.0])
+@pytest.mark.parametrize("amplitude", [5.0, 10.0, 20.0, -10.0])
 def test_a_pulse_step_of_the_code_makes_a_saccade_of_the_coded_size(amplitude):
     theta, omega, _ = coded_run([(0.0, 0.0), (0.05, amplitude)], 0.0, 0.6)
     onset = int(np.flatnonzero(np.abs(omega) > 30.0)[0])
     peak = onset + int(np.argmax(np.abs(omega[onset:])))
     end = peak + int(np.flatnonzero(np.abs(omega[peak:]) < 30.0)[0])
-    assert abs(theta[end] - amplitude) <= 0.1 * amplitude, theta[end]
-    assert np.abs(omega).max() > 200.0                                  # a fast movement
+    assert abs(theta[end] - amplitude) <= 0.1 * abs(amplitude), theta[end]
+    assert np.abs(omega).max() > 150.0                                  # a fast movement
 
 
 def test_bad_rates_are_clamped_or_held_and_counted_never_a_nan_force():

@@ -10,7 +10,10 @@ list itself comes from the config file).
 """
 from __future__ import annotations
 
+import math
+
 from ..models.eye import explicit_rate_limit
+from ..models.force_velocity import FV_SETS
 from ..models.motoneuron_pool import MotoneuronPool
 from ..models.spindle import ExtendedSpindle
 from .blocks import (EyeBlock, GtoBlock, MuscleBlock, SpikingBlock, SpindleBlock, TargetBlock,
@@ -283,7 +286,7 @@ def dynamic_muscle_block(config: Config, name: str, impedance=None) -> DynamicMu
                   if m["activation"] else None)
     return DynamicMuscleBlock(**_muscle_keywords(config, m), max_force=m["max_force"],
                               optimal_length=m["optimal_length"], activation=activation,
-                              pool=motoneuron_pool(m),
+                              pool=motoneuron_pool(m), fv=FV_SETS[m["force_velocity_set"]],
                               force_velocity=m["force_velocity"],
                               impedance=(config.eye["coupling"] == "impedance"
                                          if impedance is None else impedance))
@@ -311,7 +314,9 @@ def burst_block(config: Config) -> BurstGeneratorBlock:
         s["optimal_length_mm"], s["reference_length"], e["initial_angle"],
         **{k: c[k] for k in ("gamma", "latency_s", "burst_max_rad_s", "burst_saturation_rad",
                              "burst_end_rad", "mn_rate_primary_pps", "mn_position_gain_pps_deg",
-                             "mn_velocity_gain_pps_deg_s", "angle_limit_rad")})
+                             "mn_velocity_gain_pps_deg_s", "angle_limit_rad")},
+        rate_max=min((m["pool_ceiling_pps"] for m in config.muscles if m["motoneuron_pool"]),
+                     default=math.inf))
 
 
 def saccade_block(config: Config) -> SaccadeGeneratorBlock:

@@ -64,7 +64,7 @@ class BurstGeneratorBlock:
     def __init__(self, muscles, radius, optimal_length_mm, reference_length, initial_angle,
                  gamma, latency_s, burst_max_rad_s, burst_saturation_rad, burst_end_rad,
                  mn_rate_primary_pps, mn_position_gain_pps_deg, mn_velocity_gain_pps_deg_s,
-                 angle_limit_rad):
+                 angle_limit_rad, rate_max=math.inf):
         self.name = "cns"
         self.decoder = SpindleDecoder(muscles, radius, optimal_length_mm, reference_length,
                                       gamma)
@@ -78,6 +78,7 @@ class BurstGeneratorBlock:
         self.k = mn_position_gain_pps_deg / DEG            # pps per rad
         self.r = mn_velocity_gain_pps_deg_s / DEG          # pps per rad/s
         self.initial_angle, self.angle_limit = initial_angle, angle_limit_rad
+        self.rate_max = rate_max                           # the pools' ceiling: no unit fires more
 
     def burst(self, error: float) -> float:
         """B(ME) = sgn(ME) B_m (1 − e^{−|ME|/m0}) [rad/s]."""
@@ -92,9 +93,10 @@ class BurstGeneratorBlock:
         return error - m0 * math.log1p(y)
 
     def rates(self, command: float, burst: float) -> tuple:
-        """α per muscle [pps]: max(0, R0 + d (k·N + r·B))."""
+        """α per muscle [pps]: clip(R0 + d (k·N + r·B), 0, the pools' ceiling)."""
         drive = self.k * command + self.r * burst
-        return tuple(max(self.rest + d * drive, 0.0) for d in self.directions)
+        return tuple(min(max(self.rest + d * drive, 0.0), self.rate_max)
+                     for d in self.directions)
 
     def hold_rates(self, theta: float) -> tuple:
         """(α₊, α₋) [pps]: the step that codes θ [rad] for the +1 and the −1 muscle."""

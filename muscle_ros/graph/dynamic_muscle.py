@@ -36,7 +36,7 @@ from typing import NamedTuple
 
 from ..models.activation import activated_rate, activation_step, excitation
 from ..models.domain import ALPHA_RANGE
-from ..models.force_velocity import (force_velocity, force_velocity_curvature,
+from ..models.force_velocity import (BROWN_1999, force_velocity, force_velocity_curvature,
                                      force_velocity_slopes)
 from .blocks import (LENGTH_RANGE, Counters, ImpedanceSample, JointSample, MuscleBlock, delayed,
                      sanitize)
@@ -63,9 +63,10 @@ class DynamicMuscleBlock(MuscleBlock):
     L_o per rad (R / L_o)."""
 
     def __init__(self, *, max_force, optimal_length, activation, force_velocity,
-                 impedance=False, pool=None, **muscle):
+                 impedance=False, pool=None, fv=BROWN_1999, **muscle):
         super().__init__(**muscle)
         self.pool = pool
+        self.fv = fv
         self.arm = muscle["direction"] * muscle["radius"] / optimal_length
         self.max_force = max_force
         self.time_constants = activation
@@ -97,7 +98,7 @@ class DynamicMuscleBlock(MuscleBlock):
     def force(self, rate, L, L_dot):
         """F_o·F_ISO(rate, L)·F_V(L, L̇) [N or F_o] (F_V = 1 when off)."""
         F = self.max_force * self.model.net_force(rate, L)
-        return F * force_velocity(L, L_dot) if self.force_velocity else F
+        return F * force_velocity(L, L_dot, self.fv) if self.force_velocity else F
 
     def slopes(self, rate, L, L_dot):
         """(K, B, C) = (∂F/∂L, ∂F/∂L̇, ∂²F/∂L̇²) at the activated ``rate`` [pps], L, L̇:
@@ -110,12 +111,12 @@ class DynamicMuscleBlock(MuscleBlock):
                                      - self.model.net_force(rate, L - h)) / (2.0 * h)
         if not self.force_velocity:
             return self.max_force * d_net, 0.0, 0.0
-        fv_L, fv_v = force_velocity_slopes(L, L_dot)
+        fv_L, fv_v = force_velocity_slopes(L, L_dot, self.fv)
         if clipped:
             fv_L = 0.0
         F = self.max_force * net
-        return (self.max_force * d_net * force_velocity(L, L_dot) + F * fv_L, F * fv_v,
-                F * force_velocity_curvature(L, L_dot))
+        return (self.max_force * d_net * force_velocity(L, L_dot, self.fv) + F * fv_L, F * fv_v,
+                F * force_velocity_curvature(L, L_dot, self.fv))
 
     def initial_outputs(self, state):
         sample, _ = self._sample(self._rate(state.alpha, state.activation), self.initial_angle,

@@ -62,7 +62,7 @@ import numpy as np
 
 from ..models.activation import activation_step, excitation
 from ..models.domain import ALPHA_RANGE
-from ..models.force_velocity import force_velocity
+from ..models.force_velocity import FV_SETS, force_velocity
 from .blocks import LENGTH_RANGE, Counters, muscle_model
 from .cns import SpindleDecoder
 from .schema import ConfigError
@@ -108,7 +108,8 @@ class PlantModel:
         """F_V of muscle i when the eye turns at ``speed`` [rad/s] (signed, θ̇) at θ."""
         if not self.muscles[i]["force_velocity"]:
             return 1.0
-        return force_velocity(float(self.length(i, theta)), -self.arms[i] * speed)
+        return force_velocity(float(self.length(i, theta)), -self.arms[i] * speed,
+                              FV_SETS[self.muscles[i]["force_velocity_set"]])
 
     def torque(self, u, theta, co_contraction):
         """R Σ d_i sat₀(F_i(clip(α_c + d_i u))) − k θ at rest [N·m]."""

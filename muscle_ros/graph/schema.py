@@ -144,17 +144,21 @@ MUSCLE = {
                                           TIME_CONSTANT_DOC),
     "force_velocity": Field(bool, False, "", "multiply by Brown's F_V(L, L̇) (Virtual Muscle "
                             "coefficients, docs/model.md)"),
+    "force_velocity_set": Field(str, "average", "", "F_V coefficients: `average` (the paper's "
+                                "slow/fast average) or `fast_twitch` (Brown et al. 1999's fast "
+                                "set; extraocular muscles, docs/physiology.md)",
+                                one_of("average", "fast_twitch"), "average|fast_twitch"),
     "motoneuron_pool": Field(bool, False, "", "α is the mean rate of the muscle's motoneuron "
                              "pool [spikes/s, as recorded]; a pool (recruitment + rate coding) "
                              "gives the excitation (models/motoneuron_pool.py); needs activation"),
-    "pool_threshold_spread_pps": Field(float, 140.0, "pps", "Δ: recruitment offsets spread over "
+    "pool_threshold_spread_pps": Field(float, 143.0, "pps", "Δ: recruitment offsets spread over "
                                        "±Δ (thresholds over eye position, ±Δ/k)",
                                        within(*POOL_RANGES["pool_threshold_spread_pps"]),
                                        "in [0, 400]"),
-    "pool_half_rate_pps": Field(float, 600.0, "pps", "r_h: a unit's rate at half its tension "
+    "pool_half_rate_pps": Field(float, 1000.0, "pps", "r_h: a unit's rate at half its tension "
                                 "(rate coding)", within(*POOL_RANGES["pool_half_rate_pps"]),
                                 "in [50, 1000]"),
-    "pool_exponent": Field(float, 2.3, "", "n of the rate coding r^n/(r^n + r_h^n)",
+    "pool_exponent": Field(float, 2.0, "", "n of the rate coding r^n/(r^n + r_h^n)",
                            within(*POOL_RANGES["pool_exponent"]), "in [1, 6]"),
     "pool_ceiling_pps": Field(float, 600.0, "pps", "highest rate a unit fires; α above it is "
                               "clamped and counted", within(*POOL_RANGES["pool_ceiling_pps"]),
@@ -307,10 +311,10 @@ CNS_SACCADE = {
     "calibration_rate_rad_s": Field(float, 0.00175, "rad/s", "saccade_generator: fastest "
                                     "change of the step bias (0.1°/s: the drift stays in the "
                                     "spindle dead-band)", positive, "> 0"),
-    "burst_max_rad_s": Field(float, 10.5, "rad/s", "burst_generator: B_m, the burst's "
+    "burst_max_rad_s": Field(float, 8.0, "rad/s", "burst_generator: B_m, the burst's "
                              "saturation B_m(1 − e^(−ME/m0)) in eye-velocity units",
                              within(1.0, 30.0), "in [1, 30]"),
-    "burst_saturation_rad": Field(float, 0.14, "rad", "burst_generator: m0, the motor error "
+    "burst_saturation_rad": Field(float, 0.10, "rad", "burst_generator: m0, the motor error "
                                   "of the burst's saturation", within(0.005, 0.5),
                                   "in [0.005, 0.5]"),
     "mn_rate_primary_pps": Field(float, 100.0, "pps", "burst_generator: R0, motoneuron rate at "

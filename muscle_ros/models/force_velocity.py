@@ -33,6 +33,13 @@ class BrownFV(NamedTuple):
 
 BROWN_1999 = BrownFV(v_max=-5.72, cv0=1.38, cv1=2.09, av0=-3.12, av1=4.21, av2=-2.67, bv=0.62)
 """Virtual Muscle coefficients (docs/model.md § Force–velocity for the evidence)."""
+BROWN_1999_FAST = BrownFV(v_max=-7.39, cv0=-3.21, cv1=4.17, av0=-1.53, av1=0.0, av2=0.0, bv=1.05)
+"""Brown, Cheng & Loeb's (1999) fast-twitch set (as carried by the public Virtual Muscle code
+``i-m-mll/feedbax``, ``feedbax/mechanics/muscle.py``, read with the code search): the human
+preset's extraocular muscles, whose fast-twitch fibres have the force–velocity properties
+of a fast limb muscle (Close & Luff 1974, docs/physiology.md)."""
+FV_SETS = {"average": BROWN_1999, "fast_twitch": BROWN_1999_FAST}
+"""``muscles[].force_velocity_set`` → coefficients."""
 
 
 def force_velocity(L, L_dot, c: BrownFV = BROWN_1999):

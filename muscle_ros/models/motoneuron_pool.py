@@ -11,14 +11,15 @@ largest isometric tension, in two cited mechanisms:
   threshold: unit j fires r_j = clip(d + δ_j, 0, r_ceil) with offsets δ_j spread evenly over
   [−Δ, +Δ] (δ_j = Δ(1 − (2j − 1)/N)). Because every unit has about the same position
   sensitivity k, an offset in rate is an offset of the recruitment threshold on eye
-  position, θ_T,j = θ_T − δ_j/k: Δ = 140 pps is ±29° at k = 4.75 /° (ocular motoneurons'
+  position, θ_T,j = θ_T − δ_j/k: Δ = 143 pps is ±30° at k = 4.75 /° (ocular motoneurons'
   thresholds spread over the whole oculomotor range, Robinson 1970; Fuchs & Luschei 1970;
   Dean 1996 models the same recruitment-plus-rate-coding pool). d is the drive whose mean
   rate (1/N) Σ r_j equals the rate sent.
 * **Rate coding.** A unit's tension grows with its rate along a sigmoid,
   f(r) = r^n / (r^n + r_h^n), normalized to its value at r_ceil; twitches fuse late in
   extraocular muscle (the rate of tension rise still grows between 400 and 600 pulses/s,
-  Fuchs & Luschei 1971), so r_h is high.
+  Fuchs & Luschei 1971), so r_h is high (the fit puts it at 1000 pps, its bound: over the
+  pool's 0–600 pps f is then ≈ (r/r_h)², convex).
 
     P(α) = (1/N) Σ_j f(r_j) / f(r_ceil)                       [1]
 

@@ -8,6 +8,11 @@ run lasts until ``WINDOW_S`` after the step; the muscles start at rest at θ = 0
 * onset / end: first tick with |ω| > ``VELOCITY_THRESHOLD_DEG_S`` after the step / the
   first tick after the peak with |ω| below it again; duration = end − onset [ms];
 * latency = onset − step time [ms]; peak velocity = max |ω| [°/s];
+* skewness = (peak time − onset) / duration (the acceleration fraction, Van Opstal & Van
+  Gisbergen 1987);
+* motoneuron rates of the agonist (the muscle of direction +1) [pps]: at the step (the
+  primary position), the step slope (α(end of run) − α(step)) / A [pps/°] and the burst
+  peak max α;
 * amplitude = θ(end) − θ(step) [°]; overshoot = max(θ − A, 0) after the onset [°] and as
   % of A; final error = |θ − A| at onset + ``SETTLE_S`` [°].
 
@@ -64,6 +69,8 @@ def simulate_saccade(config: Config, amplitude_deg: float) -> dict:
            "target": np.degrees(trace[TARGET_TOPIC])}
     for m in c.muscles:
         out[f"{m['name']}_alpha"] = np.array(trace[muscle_topics(m["name"])["alpha"]])
+        if m["direction"] == 1:
+            out["agonist"] = f"{m['name']}_alpha"
     return out
 
 
@@ -81,11 +88,19 @@ def measure(series: dict, amplitude_deg: float) -> dict:
     start = int(np.flatnonzero(after)[0])
     settle = min(onset + int(round(SETTLE_S / (t[1] - t[0]))), len(t) - 1)
     overshoot = max(float(np.max(theta[onset:]) - amplitude_deg), 0.0)
-    return {
+    rates = {}
+    agonist = series.get("agonist")
+    if agonist is not None:
+        alpha = series[agonist]
+        rates = {"alpha_primary_pps": float(alpha[start]),
+                 "alpha_step_slope_pps_per_deg": float((alpha[-1] - alpha[start]) / amplitude_deg),
+                 "alpha_burst_peak_pps": float(np.max(alpha[onset:]))}
+    return {**rates,
         "amplitude_target_deg": amplitude_deg,
         "amplitude_deg": float(theta[end] - theta[start]),
         "peak_velocity_deg_s": float(np.abs(omega[peak])),
         "duration_ms": float((t[end] - t[onset]) * 1e3),
+        "skewness": float((t[peak] - t[onset]) / (t[end] - t[onset])),
         "latency_ms": float((t[onset] - STEP_TIME_S) * 1e3),
         "overshoot_deg": overshoot,
         "overshoot_percent": 100.0 * overshoot / amplitude_deg,
@@ -132,8 +147,8 @@ def plot_main_sequence(results, out) -> Path:
     from matplotlib.figure import Figure
 
     from .plot import save_figure
-    fig = Figure(figsize=(10, 4.2))
-    ax_v, ax_d = fig.subplots(1, 2)
+    fig = Figure(figsize=(14, 4.2))
+    ax_v, ax_d, ax_s = fig.subplots(1, 3)
     amps = np.array([r["amplitude_target_deg"] for r in results])
     grid = np.linspace(1.0, max(35.0, amps.max(initial=0.0) + 5), 200)   # the norms alone if none
     a, b = norms.power_law()
@@ -155,6 +170,12 @@ def plot_main_sequence(results, out) -> Path:
     ax_d.set(xlabel="amplitude [°]", ylabel="duration [ms]", xlim=(0, grid[-1]),
              ylim=(0, None), title=f"duration (|ω| > {VELOCITY_THRESHOLD_DEG_S:g}°/s)")
     ax_d.legend(fontsize=8, loc="lower right")
+    ax_s.plot(amps, [r.get("skewness", np.nan) for r in results], "o-", color="C3",
+              label="simulated")
+    ax_s.axhline(0.5, color="0.5", ls=":", label="symmetric profile")
+    ax_s.set(xlabel="amplitude [°]", ylabel="acceleration time / duration", xlim=(0, grid[-1]),
+             ylim=(0, 1), title="skewness (no published band drawn: see docs)")
+    ax_s.legend(fontsize=8, loc="lower right")
     return save_figure(fig, out, 100)
 
 
@@ -176,8 +197,7 @@ def plot_traces(series: dict, muscles, out, latency_s: float) -> Path:
                                       f"{1e3 * latency_s:.0f} ms)")
     ax_th.legend(fontsize=8, ncol=2, loc="upper left")
     ax_w.set(ylabel="ω [°/s]")
-    ax_a.set(ylabel="α [pps]", title=f"{muscles[0]} (agonist): pulse (onset above 120 pps: "
-                                     f"inverse of the activation dynamics) – slide – step")
+    ax_a.set(ylabel="α [pps]", title=f"{muscles[0]} (agonist): pulse – step")
     ax_b.set(ylabel="α [pps]", xlabel="time after the target step [ms]",
              title=f"{muscles[1]} (antagonist): pause during the pulse")
     ax_b.set_xlim(1e3 * latency_s - 20, 1e3 * latency_s + 200)
@@ -209,7 +229,10 @@ def print_report(report: dict) -> None:
         print(f"{r['amplitude_target_deg']:5g}°  peak {r['peak_velocity_deg_s']:6.1f} °/s "
               f"(norm {n['peak_velocity_mean_deg_s']:.0f} ± {n['peak_velocity_sd_deg_s']:.0f})  "
               f"duration {r['duration_ms']:5.1f} ms (Carpenter {n['duration_carpenter_ms']:.1f})  "
-              f"overshoot {r['overshoot_percent']:4.1f} %  error {r['final_error_deg']:.3f}°  "
+              f"skew {r['skewness']:.2f}  "
+              + (f"α {r['alpha_primary_pps']:.0f} pps, step {r['alpha_step_slope_pps_per_deg']:.2f}"
+                 f"/°, burst {r['alpha_burst_peak_pps']:.0f}  " if "alpha_primary_pps" in r else "")
+              + f"overshoot {r['overshoot_percent']:4.1f} %  error {r['final_error_deg']:.3f}°  "
               f"{'pass' if r['pass'] else 'FAIL'}")
 
 
