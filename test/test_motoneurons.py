@@ -130,3 +130,59 @@ def test_pool_fraction_is_monotonic_and_bounded():
     rates = np.linspace(0.0, 600.0, 601)
     p = pool_fraction(rates, 140.0, 600.0, 2.3, 600.0)
     assert p[0] == 0.0 and p[-1] == pytest.approx(1.0) and np.all(np.diff(p) >= 0.0)
+
+
+def test_the_burst_generator_has_no_model_of_the_plant():
+    """Issue 18 item 2: graph/burst.py computes rates from the burst and the integrator
+    only; it imports no muscle, force-velocity, activation or eye model."""
+    text = (REPO / "muscle_ros/graph/burst.py").read_text()
+    imports = [line for line in text.splitlines() if line.startswith(("import", "from"))]
+    assert not any(word in line for line in imports
+                   for word in ("models", "saccade", "dynamic_muscle", "eye"))
+
+
+def test_the_burst_step_is_exact():
+    """One 1 ms tick of the burst's travel equals 1000 ticks of 1 µs, on the steep part and
+    on the exponential tail of B = B_m(1 − e^(−ME/m0))."""
+    gen = build.cns_block(load(HUMAN))
+    for error in (0.35, 0.05, 0.002):
+        fine, e = 0.0, error
+        for _ in range(1000):
+            step = gen.burst_travel(e, 1e-6)
+            fine, e = fine + step, e - step
+        assert gen.burst_travel(error, 1e-3) == pytest.approx(fine, rel=1e-9)
+
+
+def saccades_of(targets, duration):
+    data = load(HUMAN).as_dict()
+    data["cns"]["targets"] = targets
+    data["run"]["duration_s"] = duration
+    config = validate(data)
+    trace = run([n.block for n in Topology(config).nodes], config.steps, config.dt)
+    eye = trace["eye/joint_states"]
+    return (np.degrees([s.position for s in eye]), np.degrees([s.velocity for s in eye]),
+            trace, config)
+
+
+def test_a_saccade_from_an_eccentric_fixation_lands():
+    """The case issue 18 found broken: 16° then 12°, 0.6 s apart: the 4° centripetal saccade
+    brakes (the antagonist's rate is the code's, not 0) and ends within 0.5° at +150 ms
+    (measured −0.05°, 0.14° beyond 12° at most)."""
+    theta, omega, trace, config = saccades_of(
+        [[0.0, 0.0], [0.05, math.radians(16.0)], [0.65, math.radians(12.0)]], 1.3)
+    k = int(np.flatnonzero((np.arange(len(theta)) * config.dt >= 0.65)
+                           & (np.abs(omega) > 30.0))[0])
+    assert theta[k] > 15.0                                  # from the eccentric fixation
+    assert abs(theta[k + int(0.15 / config.dt)] - 12.0) <= 0.5
+    assert theta[k:].min() >= 12.0 - 0.1 * 4.0              # overshoot ≤ 10 % of 4°
+
+
+def test_omnipause_gating_and_the_antagonist_pause():
+    theta, omega, trace, config = saccades_of([[0.0, 0.0], [0.05, math.radians(20.0)]], 0.5)
+    lateral = np.array(trace["lateral_rectus/alpha"])
+    medial = np.array(trace["medial_rectus/alpha"])
+    assert np.all(medial[:240] == 100.0) and np.all(lateral[:240] == 100.0)   # before: R0
+    fast = np.abs(omega) > 100.0
+    assert fast.any() and lateral[fast].max() == 0.0           # the antagonist is silenced
+    assert medial.max() > 500.0                                 # the agonist bursts
+    assert medial[-1] == pytest.approx(100.0 + 4.75 * 20.0, abs=0.5)   # the step k·N
