@@ -41,6 +41,10 @@ VELOCITY_THRESHOLD_DEG_S = 30.0
 SETTLE_S = 0.15
 MAX_OVERSHOOT = 0.10          # targets of issue 9: overshoot ≤ 10 % of A
 MAX_FINAL_ERROR_DEG = 0.5     # final error ≤ 0.5° at onset + 150 ms
+PUBLISHED_RATES = {"alpha_primary_pps": "≈ 100", "alpha_step_slope_pps_per_deg": "3–8",
+                   "alpha_burst_peak_pps": "400–600"}
+"""Primate ocular motoneurons, as issue 18 quotes them (Fuchs & Luschei 1970; Robinson
+1970; Miller, Davison & Gamlin 2011): printed beside the agonist's rates."""
 
 
 def saccade_config(config: Config, amplitude_deg: float) -> Config:
@@ -120,7 +124,9 @@ def judge(m: dict) -> dict:
         "final_error_ok": m["final_error_deg"] <= MAX_FINAL_ERROR_DEG,
         "overshoot_ok": m["overshoot_percent"] <= 100.0 * MAX_OVERSHOOT,
     }
-    return {"norm": {"peak_velocity_mean_deg_s": v_mean, "peak_velocity_sd_deg_s": v_sd,
+    published = {k: v for k, v in PUBLISHED_RATES.items() if k in m}
+    return {"published_rates": published,
+            "norm": {"peak_velocity_mean_deg_s": v_mean, "peak_velocity_sd_deg_s": v_sd,
                      "peak_velocity_norm_measured": measured,
                      "duration_carpenter_ms": d_mean, "duration_band_ms": [d_lo, d_hi]},
             "checks": checks, "pass": all(checks.values())}
@@ -230,8 +236,9 @@ def print_report(report: dict) -> None:
               f"(norm {n['peak_velocity_mean_deg_s']:.0f} ± {n['peak_velocity_sd_deg_s']:.0f})  "
               f"duration {r['duration_ms']:5.1f} ms (Carpenter {n['duration_carpenter_ms']:.1f})  "
               f"skew {r['skewness']:.2f}  "
-              + (f"α {r['alpha_primary_pps']:.0f} pps, step {r['alpha_step_slope_pps_per_deg']:.2f}"
-                 f"/°, burst {r['alpha_burst_peak_pps']:.0f}  " if "alpha_primary_pps" in r else "")
+              + (f"α {r['alpha_primary_pps']:.0f} pps (≈ 100), step "
+                 f"{r['alpha_step_slope_pps_per_deg']:.2f}/° (3–8), burst "
+                 f"{r['alpha_burst_peak_pps']:.0f} (400–600)  " if "alpha_primary_pps" in r else "")
               + f"overshoot {r['overshoot_percent']:4.1f} %  error {r['final_error_deg']:.3f}°  "
               f"{'pass' if r['pass'] else 'FAIL'}")
 
