@@ -186,3 +186,35 @@ def test_omnipause_gating_and_the_antagonist_pause():
     assert fast.any() and lateral[fast].max() == 0.0           # the antagonist is silenced
     assert medial.max() > 500.0                                 # the agonist bursts
     assert medial[-1] == pytest.approx(100.0 + 4.75 * 20.0, abs=0.5)   # the step k·N
+
+
+def test_motor_noise_is_keyed_by_seed_muscle_and_tick_and_off_by_default():
+    from muscle_ros.models.motor_noise import MotorNoise
+    human, paper = load(HUMAN), load(REPO / "config/oculomotor.yaml")
+    assert all(m["motor_noise_cv"] == 0.0 for c in (human, paper) for m in c.muscles)
+    a, b = MotorNoise(0.2, 3, "medial_rectus"), MotorNoise(0.2, 3, "medial_rectus")
+    assert [a.normal(k) for k in range(5)] == [b.normal(k) for k in range(5)]
+    assert a.normal(7) != MotorNoise(0.2, 4, "medial_rectus").normal(7)
+    assert a.normal(7) != MotorNoise(0.2, 3, "lateral_rectus").normal(7)
+    assert 0.0 <= a.excitation(0.9, 1) <= 1.0
+
+
+def test_endpoint_scatter_grows_with_amplitude():
+    """Signal-dependent noise (cv 0.2 on every tick's excitation): the SD of the saccade's
+    end position over seeds grows with amplitude (measured with 8 seeds: 0.21°, 0.31°,
+    0.49° at 5, 10, 20°; here 4 seeds)."""
+    from muscle_ros.tools.saccades import STEP_TIME_S, simulate_saccade
+    sd = {}
+    for amplitude in (5.0, 20.0):
+        ends = []
+        for seed in range(4):
+            data = load(HUMAN).as_dict()
+            for m in data["muscles"]:
+                m.update(motor_noise_cv=0.2, motor_noise_seed=seed)
+            s = simulate_saccade(validate(data), amplitude)
+            t, theta, omega = s["t"], s["theta"], s["omega"]
+            onset = int(np.flatnonzero((t >= STEP_TIME_S) & (np.abs(omega) > 30.0))[0])
+            peak = onset + int(np.argmax(np.abs(omega[onset:])))
+            ends.append(theta[peak + int(np.flatnonzero(np.abs(omega[peak:]) < 30.0)[0])])
+        sd[amplitude] = float(np.std(ends, ddof=1))
+    assert sd[20.0] > sd[5.0] > 0.0, sd

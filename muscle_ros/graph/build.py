@@ -15,6 +15,7 @@ import math
 from ..models.eye import explicit_rate_limit
 from ..models.force_velocity import FV_SETS
 from ..models.motoneuron_pool import MotoneuronPool
+from ..models.motor_noise import MotorNoise
 from ..models.spindle import ExtendedSpindle
 from .blocks import (EyeBlock, GtoBlock, MuscleBlock, SpikingBlock, SpindleBlock, TargetBlock,
                      delay_ticks, muscle_model)
@@ -287,6 +288,8 @@ def dynamic_muscle_block(config: Config, name: str, impedance=None) -> DynamicMu
     return DynamicMuscleBlock(**_muscle_keywords(config, m), max_force=m["max_force"],
                               optimal_length=m["optimal_length"], activation=activation,
                               pool=motoneuron_pool(m), fv=FV_SETS[m["force_velocity_set"]],
+                              noise=(MotorNoise(m["motor_noise_cv"], m["motor_noise_seed"],
+                                                m["name"]) if m["motor_noise_cv"] else None),
                               force_velocity=m["force_velocity"],
                               impedance=(config.eye["coupling"] == "impedance"
                                          if impedance is None else impedance))

@@ -26,6 +26,10 @@ pool in spikes/s as recorded, and u = pool.excitation(α) (recruitment and rate 
 valid, NaN/±inf is replaced by the last valid rate and counted, a negative rate or one above
 the ceiling is clamped and counted (the node warns once per second while it grows).
 
+With ``noise`` (:class:`~muscle_ros.models.motor_noise.MotorNoise`, ``muscles[].motor_noise_cv``
+> 0) the excitation is multiplied by 1 + cv·z, z a standard normal variate keyed by
+(seed, muscle, tick): signal-dependent noise (Harris & Wolpert 1998).
+
 Input range: with activation on, α up to :data:`RATE_LIMIT` is valid (ocular motoneurons
 burst far above 120 pps) and saturates the excitation; beyond it, or negative, α is
 clamped and counted. Off, α is clamped to [0, 120] pps as in MuscleBlock.
@@ -54,6 +58,7 @@ class DynamicMuscleState(NamedTuple):
     alpha: float          # last valid α [pps]
     activation: float     # a [1]
     counters: Counters
+    tick: int = 0         # ticks stepped (keys the motor noise)
 
 
 class DynamicMuscleBlock(MuscleBlock):
@@ -63,9 +68,10 @@ class DynamicMuscleBlock(MuscleBlock):
     L_o per rad (R / L_o)."""
 
     def __init__(self, *, max_force, optimal_length, activation, force_velocity,
-                 impedance=False, pool=None, fv=BROWN_1999, **muscle):
+                 impedance=False, pool=None, fv=BROWN_1999, noise=None, **muscle):
         super().__init__(**muscle)
         self.pool = pool
+        self.noise = noise
         self.fv = fv
         self.arm = muscle["direction"] * muscle["radius"] / optimal_length
         self.max_force = max_force
@@ -127,9 +133,13 @@ class DynamicMuscleBlock(MuscleBlock):
         alpha, counters = sanitize(inputs["alpha"], state.alpha, *self.rate_range, state.counters)
         line, applied = delayed(state.alpha_line, alpha)
         a = state.activation
+        tick = state.tick + 1
         if self.time_constants:
-            a = activation_step(a, self._excitation(applied), dt, *self.time_constants)
+            u = self._excitation(applied)
+            if self.noise is not None:
+                u = self.noise.excitation(u, tick)
+            a = activation_step(a, u, dt, *self.time_constants)
         eye = inputs["eye"]
         sample, counters = self._sample(self._rate(applied, a), eye.position, eye.velocity,
                                         counters)
-        return DynamicMuscleState(line, alpha, a, counters), {"state": sample}
+        return DynamicMuscleState(line, alpha, a, counters, tick), {"state": sample}

@@ -148,6 +148,10 @@ MUSCLE = {
                                 "slow/fast average) or `fast_twitch` (Brown et al. 1999's fast "
                                 "set; extraocular muscles, docs/physiology.md)",
                                 one_of("average", "fast_twitch"), "average|fast_twitch"),
+    "motor_noise_cv": Field(float, 0.0, "", "signal-dependent motor noise: excitation × (1 + "
+                            "cv·z), z ~ N(0, 1) keyed by (seed, muscle, tick); 0 = off "
+                            "(models/motor_noise.py)", within(0.0, 1.0), "in [0, 1]"),
+    "motor_noise_seed": Field(int, 0, "", "seed of the motor noise", non_negative, ">= 0"),
     "motoneuron_pool": Field(bool, False, "", "α is the mean rate of the muscle's motoneuron "
                              "pool [spikes/s, as recorded]; a pool (recruitment + rate coding) "
                              "gives the excitation (models/motoneuron_pool.py); needs activation"),
@@ -436,6 +440,9 @@ def _check_pools(sections: dict) -> None:
         if m["initial_alpha"] > top:
             raise ConfigError(f"muscles[{i}].initial_alpha: {m['initial_alpha']!r} is not in "
                               f"0..{top:g} pps")
+        if m["motor_noise_cv"] and not m["activation"]:
+            raise ConfigError(f"muscles[{i}].motor_noise_cv: needs activation: true (the "
+                              f"noise multiplies the excitation)")
         if m["motoneuron_pool"] and not m["activation"]:
             raise ConfigError(f"muscles[{i}].motoneuron_pool: needs activation: true (the "
                               f"pool's output is the excitation of the activation dynamics)")
