@@ -66,6 +66,7 @@ cns:
     - [1.5, 0.0]
   burst_max_rad_s: 8.0              # B_m [rad/s] (458 °/s): ours
   burst_saturation_rad: 0.10        # m0 [rad] (5.7°): ours
+  burst_end_rad: 0.005              # omnipause neurons resume at |ME| = 0.29°: ours
   mn_rate_primary_pps: 100.0        # R0 [spikes/s]
   mn_position_gain_pps_deg: 4.75    # k [spikes/s per °]
   mn_velocity_gain_pps_deg_s: 1.0   # r [spikes/s per °/s]

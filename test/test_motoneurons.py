@@ -167,7 +167,7 @@ def saccades_of(targets, duration):
 def test_a_saccade_from_an_eccentric_fixation_lands():
     """The case issue 18 found broken: 16° then 12°, 0.6 s apart: the 4° centripetal saccade
     brakes (the antagonist's rate is the code's, not 0) and ends within 0.5° at +150 ms
-    (measured −0.05°, 0.14° beyond 12° at most)."""
+    (measured +0.22°, no overshoot)."""
     theta, omega, trace, config = saccades_of(
         [[0.0, 0.0], [0.05, math.radians(16.0)], [0.65, math.radians(12.0)]], 1.3)
     k = int(np.flatnonzero((np.arange(len(theta)) * config.dt >= 0.65)
@@ -185,7 +185,9 @@ def test_omnipause_gating_and_the_antagonist_pause():
     fast = np.abs(omega) > 100.0
     assert fast.any() and lateral[fast].max() == 0.0           # the antagonist is silenced
     assert medial.max() > 500.0                                 # the agonist bursts
-    assert medial[-1] == pytest.approx(100.0 + 4.75 * 20.0, abs=0.5)   # the step k·N
+    # the step k·N, N short of Δ by at most the motor error at which the burst stops
+    short = math.degrees(config.cns["burst_end_rad"])
+    assert 100.0 + 4.75 * (20.0 - short) - 1e-9 <= medial[-1] <= 100.0 + 4.75 * 20.0
 
 
 def test_motor_noise_is_keyed_by_seed_muscle_and_tick_and_off_by_default():
