@@ -20,6 +20,16 @@ derivatives analytic on its branch, ∂F_ISO/∂L a central difference of ``net_
 step :data:`LENGTH_STEP`, so any force model of the schema linearizes; K's length part is
 0 where ``length_policy: clip`` clips L.
 
+With ``pool`` (``muscles[].motoneuron_pool``) α is the mean rate of the muscle's motoneuron
+pool in spikes/s as recorded, and u = pool.excitation(α) (recruitment and rate coding,
+:mod:`muscle_ros.models.motoneuron_pool`) replaces clip(α/120, 0, 1); α in [0, ceiling] is
+valid, NaN/±inf is replaced by the last valid rate and counted, a negative rate or one above
+the ceiling is clamped and counted (the node warns once per second while it grows).
+
+With ``noise`` (:class:`~muscle_ros.models.motor_noise.MotorNoise`, ``muscles[].motor_noise_cv``
+> 0) the excitation is multiplied by 1 + cv·z, z a standard normal variate keyed by
+(seed, muscle, tick): signal-dependent noise (Harris & Wolpert 1998).
+
 Input range: with activation on, α up to :data:`RATE_LIMIT` is valid (ocular motoneurons
 burst far above 120 pps) and saturates the excitation; beyond it, or negative, α is
 clamped and counted. Off, α is clamped to [0, 120] pps as in MuscleBlock.
@@ -30,7 +40,7 @@ from typing import NamedTuple
 
 from ..models.activation import activated_rate, activation_step, excitation
 from ..models.domain import ALPHA_RANGE
-from ..models.force_velocity import (force_velocity, force_velocity_curvature,
+from ..models.force_velocity import (BROWN_1999, force_velocity, force_velocity_curvature,
                                      force_velocity_slopes)
 from .blocks import (LENGTH_RANGE, Counters, ImpedanceSample, JointSample, MuscleBlock, delayed,
                      sanitize)
@@ -48,6 +58,7 @@ class DynamicMuscleState(NamedTuple):
     alpha: float          # last valid α [pps]
     activation: float     # a [1]
     counters: Counters
+    tick: int = 0         # ticks stepped (keys the motor noise)
 
 
 class DynamicMuscleBlock(MuscleBlock):
@@ -57,19 +68,27 @@ class DynamicMuscleBlock(MuscleBlock):
     L_o per rad (R / L_o)."""
 
     def __init__(self, *, max_force, optimal_length, activation, force_velocity,
-                 impedance=False, **muscle):
+                 impedance=False, pool=None, fv=BROWN_1999, noise=None, **muscle):
         super().__init__(**muscle)
+        self.pool = pool
+        self.noise = noise
+        self.fv = fv
         self.arm = muscle["direction"] * muscle["radius"] / optimal_length
         self.max_force = max_force
         self.time_constants = activation
         self.force_velocity = force_velocity
-        self.rate_range = (0.0, RATE_LIMIT) if activation else ALPHA_RANGE
+        self.rate_range = ((0.0, pool.ceiling) if pool is not None
+                           else (0.0, RATE_LIMIT) if activation else ALPHA_RANGE)
         self.impedance = impedance
 
     def initial_state(self) -> DynamicMuscleState:
-        a = excitation(self.initial_alpha) if self.time_constants else 0.0
+        a = self._excitation(self.initial_alpha) if self.time_constants else 0.0
         return DynamicMuscleState((self.initial_alpha,) * self.efferent_ticks,
                                   self.initial_alpha, a, Counters())
+
+    def _excitation(self, alpha):
+        """u [1]: through the motoneuron pool, or clip(α/120, 0, 1)."""
+        return self.pool.excitation(alpha) if self.pool is not None else excitation(alpha)
 
     def _rate(self, alpha, a):
         return activated_rate(a) if self.time_constants else min(alpha, ALPHA_RANGE[1])
@@ -85,7 +104,7 @@ class DynamicMuscleBlock(MuscleBlock):
     def force(self, rate, L, L_dot):
         """F_o·F_ISO(rate, L)·F_V(L, L̇) [N or F_o] (F_V = 1 when off)."""
         F = self.max_force * self.model.net_force(rate, L)
-        return F * force_velocity(L, L_dot) if self.force_velocity else F
+        return F * force_velocity(L, L_dot, self.fv) if self.force_velocity else F
 
     def slopes(self, rate, L, L_dot):
         """(K, B, C) = (∂F/∂L, ∂F/∂L̇, ∂²F/∂L̇²) at the activated ``rate`` [pps], L, L̇:
@@ -98,12 +117,12 @@ class DynamicMuscleBlock(MuscleBlock):
                                      - self.model.net_force(rate, L - h)) / (2.0 * h)
         if not self.force_velocity:
             return self.max_force * d_net, 0.0, 0.0
-        fv_L, fv_v = force_velocity_slopes(L, L_dot)
+        fv_L, fv_v = force_velocity_slopes(L, L_dot, self.fv)
         if clipped:
             fv_L = 0.0
         F = self.max_force * net
-        return (self.max_force * d_net * force_velocity(L, L_dot) + F * fv_L, F * fv_v,
-                F * force_velocity_curvature(L, L_dot))
+        return (self.max_force * d_net * force_velocity(L, L_dot, self.fv) + F * fv_L, F * fv_v,
+                F * force_velocity_curvature(L, L_dot, self.fv))
 
     def initial_outputs(self, state):
         sample, _ = self._sample(self._rate(state.alpha, state.activation), self.initial_angle,
@@ -114,9 +133,13 @@ class DynamicMuscleBlock(MuscleBlock):
         alpha, counters = sanitize(inputs["alpha"], state.alpha, *self.rate_range, state.counters)
         line, applied = delayed(state.alpha_line, alpha)
         a = state.activation
+        tick = state.tick + 1
         if self.time_constants:
-            a = activation_step(a, excitation(applied), dt, *self.time_constants)
+            u = self._excitation(applied)
+            if self.noise is not None:
+                u = self.noise.excitation(u, tick)
+            a = activation_step(a, u, dt, *self.time_constants)
         eye = inputs["eye"]
         sample, counters = self._sample(self._rate(applied, a), eye.position, eye.velocity,
                                         counters)
-        return DynamicMuscleState(line, alpha, a, counters), {"state": sample}
+        return DynamicMuscleState(line, alpha, a, counters, tick), {"state": sample}
