@@ -20,6 +20,7 @@ import re
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -271,44 +272,104 @@ BAD_CONFIGS = {
 }
 
 
-@pytest.mark.parametrize("case", BAD_CONFIGS)
-def test_bad_config_exits_2_and_starts_nothing(tmp_path, env, case):
-    text, args, message = BAD_CONFIGS[case]
+def bad_config_file(tmp_path, case) -> Path:
+    text = BAD_CONFIGS[case][0]
     config = tmp_path / f"{case}.yaml"
     if text is not None:
         config.write_text(text)
-    bag = tmp_path / "bag"
-    started = time.monotonic()
-    proc = subprocess.Popen([sys.executable, "-m", "muscle_ros.bringup", str(config), *args,
-                             "--record", str(bag)], env=env, cwd=REPO, stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True)
-    children = set()
-    while proc.poll() is None:               # watch for any child process of the run
-        children |= {pid for pid in tagged(env) if pid != proc.pid}
-        time.sleep(0.02)
-        assert time.monotonic() - started < 30, "bring-up did not return"
-    out = proc.stdout.read()
-    assert proc.returncode == 2, out
-    assert not children
+    return config
+
+
+def assert_one_error_line(out, config, message):
     lines = out.splitlines()
     assert re.match(rf"error: {re.escape(str(config))}((:\d+:\d+)?| \+ the command line "
                     rf"\([^)]*\)): ", lines[0]), out
     assert message in lines[0], out
     assert len(lines) == 1, out
+
+
+@pytest.fixture
+def refusing_bringup(tmp_path, monkeypatch, capsys):
+    """The bring-up's main in this process (what ``python -m muscle_ros.bringup`` runs), with
+    a child's start made a failure and its run directories in tmp_path/tmp: argv → (exit
+    code, stdout + stderr). The same refusals through real processes, watched in /proc, in
+    test_bad_config_through_processes_starts_nothing."""
+    from muscle_ros import bringup
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp))
+
+    def start(child, env):
+        raise AssertionError(f"the refused bring-up started {child.name}")
+    monkeypatch.setattr(bringup.Child, "start", start)
+
+    def run(argv):
+        with pytest.raises(SystemExit) as done:
+            bringup.main([str(a) for a in argv])
+        out, err = capsys.readouterr()
+        assert not any(tmp.iterdir())            # no run directory left behind
+        return done.value.code, out + err
+    return run
+
+
+@pytest.mark.parametrize("case", BAD_CONFIGS)
+def test_bad_config_exits_2_and_starts_nothing(tmp_path, refusing_bringup, case):
+    _, args, message = BAD_CONFIGS[case]
+    config = bad_config_file(tmp_path, case)
+    bag = tmp_path / "bag"
+    code, out = refusing_bringup([config, *args, "--record", bag])
+    assert code == 2, out
+    assert_one_error_line(out, config, message)
+    assert not bag.exists()
+
+
+def test_bad_config_through_processes_starts_nothing(tmp_path, env):
+    """Three refusals (a file, a command-line flag, an executable) as real bring-up
+    processes at once: exit 2, one line, no child process of the run seen in /proc."""
+    cases = ("malformed_yaml", "layout_without_groups", "no_controller")
+    bag = tmp_path / "bag"
+    started = time.monotonic()
+    procs = {case: subprocess.Popen([sys.executable, "-m", "muscle_ros.bringup",
+                                     str(bad_config_file(tmp_path, case)), *BAD_CONFIGS[case][1],
+                                     "--record", str(bag)], env=env, cwd=REPO,
+                                    stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+             for case in cases}
+    children = set()
+    while any(proc.poll() is None for proc in procs.values()):   # any child of the runs
+        children |= {pid for pid in tagged(env) if pid not in {p.pid for p in procs.values()}}
+        time.sleep(0.02)
+        assert time.monotonic() - started < 60, "bring-up did not return"
+    for case, proc in procs.items():
+        out = proc.stdout.read()
+        assert proc.returncode == 2, out
+        assert_one_error_line(out, tmp_path / f"{case}.yaml", BAD_CONFIGS[case][2])
+    assert not children
     assert not bag.exists() and not any(Path(env["TMPDIR"]).iterdir())
 
 
-@pytest.mark.parametrize("args, message", [
+BAD_RECORDS = [
     (["--record-topic", "/foo:std_msgs/msg/Nope"],
      "error: --record-topic /foo:std_msgs/msg/Nope: no such message type"),
     (["--record-topic", "/foo:nopkg/msg/X"], "error: --record-topic /foo:nopkg/msg/X: no such"),
     (["--record", "/proc/x/bag"], "error: --record /proc/x/bag: cannot create a directory in /proc"),
     (["--record-topic", "/eye/joint_states:std_msgs/msg/Float64"],
      "error: --record-topic /eye/joint_states:std_msgs/msg/Float64: the graph's "
-     "/eye/joint_states is sensor_msgs/msg/JointState (recorded anyway)")],
-    ids=["unknown-type", "unknown-package", "unwritable", "another-type"])
-def test_a_bag_the_recorder_could_not_write_is_refused_up_front(tmp_path, env, args, message):
-    """Checked before anything starts (the recorder died with a traceback, exit 1)."""
+     "/eye/joint_states is sensor_msgs/msg/JointState (recorded anyway)")]
+
+
+@pytest.mark.parametrize("args, message", BAD_RECORDS,
+                         ids=["unknown-type", "unknown-package", "unwritable", "another-type"])
+def test_a_bag_the_recorder_could_not_write_is_refused_up_front(tmp_path, refusing_bringup,
+                                                                args, message):
+    """Checked before anything starts (the recorder died with a traceback, exit 1). In
+    process; one of them as a process in the next test."""
+    code, out = refusing_bringup(["--duration", "1", "--record", tmp_path / "bag", *args])
+    assert code == 2 and out.startswith(message), out
+    assert len(out.splitlines()) == 1 and not (tmp_path / "bag").exists()
+
+
+def test_a_bag_refused_up_front_through_a_process(tmp_path, env):
+    args, message = BAD_RECORDS[0]
     proc = subprocess.run([sys.executable, "-m", "muscle_ros.bringup", "--duration", "1",
                            "--record", str(tmp_path / "bag"), *args], env=env, cwd=REPO,
                           capture_output=True, text=True, timeout=60)
