@@ -42,6 +42,27 @@ def elements(value, width):
     return [np.broadcast_to(np.asarray(f, dtype=float), (width,)) for f in fields]
 
 
+def batch_columns(values, width) -> np.ndarray:
+    """A topic's published values in a batch run → array [tick, field, run b] (built once per
+    topic, so that each run's comparison is one array comparison, not one per tick)."""
+    return np.array([elements(value, width) for value in values])
+
+
+def float_rows(values) -> np.ndarray:
+    """A topic's published values in a float run → array [tick, field]."""
+    return np.array([[float(x) for x in (v if isinstance(v, tuple) else (v,))] for v in values])
+
+
+def assert_run_in_batch(got, alone, what):
+    """``got`` [tick, field] of run b equals its float run bit for bit; else the first tick."""
+    want = float_rows(alone)
+    if not np.array_equal(got, want):
+        k = next(k for k in range(len(want)) if not np.array_equal(got[k], want[k])) \
+            if got.shape == want.shape else None
+        pytest.fail(f"{what}: tick {k}: {got[k].tolist() if k is not None else got.shape} "
+                    f"!= {want[k].tolist() if k is not None else want.shape}")
+
+
 @pytest.mark.parametrize("estimator", ["spindle", "fused"])
 def test_batch_equals_runs_one_by_one_to_the_bit(estimator):
     """Every topic of every tick of run b of a batch is the float run of configuration b,
@@ -54,14 +75,12 @@ def test_batch_equals_runs_one_by_one_to_the_bit(estimator):
     configs = [c for _, c in runs]
     batch = sweep.batch_config(configs, {f"{a.section}.{a.key}" for a in axes})
     trace = run_config(batch)
+    columns = {topic: batch_columns(values, len(configs)) for topic, values in trace.items()}
     for b, config in enumerate(configs):
         alone = run_config(config)
         assert alone.keys() == trace.keys()
         for topic, values in alone.items():
-            for k, value in enumerate(values):
-                got = [row[b] for row in elements(trace[topic][k], len(configs))]
-                want = [float(x) for x in (value if isinstance(value, tuple) else (value,))]
-                assert np.array_equal(got, want), (config, topic, k)
+            assert_run_in_batch(columns[topic][:, :, b], values, (config, topic))
 
 
 def test_batch_of_one_steps_arrays_and_matches_simulate():
@@ -191,8 +210,9 @@ def test_metrics_of_a_step_by_hand():
 def test_rms_and_settle_time_by_hand_from_a_simulate_trace(tmp_path):
     """The paper preset's sweep row against the `muscle-ros simulate` CSV, read by hand."""
     csv_path = tmp_path / "paper.csv"
-    subprocess.run(CLI + ["simulate", str(PAPER), "--duration", "30", "--out", str(csv_path)],
-                   check=True, capture_output=True)
+    with pytest.raises(SystemExit) as done:      # in process: what python -m muscle_ros.cli runs
+        main(["simulate", str(PAPER), "--duration", "30", "--out", str(csv_path)])
+    assert done.value.code == 0
     with open(csv_path, newline="") as fh:
         rows = [(float(r["theta"]), float(r["target"])) for r in csv.DictReader(fh)]
     rms = math.sqrt(math.fsum((th - ts) ** 2 for th, ts in rows) / len(rows))
@@ -221,13 +241,12 @@ def test_spinal_segment_batch_equals_runs_one_by_one_to_the_bit():
     batch = sweep.batch_config(configs, {f"{a.section}.{a.key}" for a in axes})
     sweep.check_steppable(batch)
     trace = run_config(batch)
+    topics = ("medial_rectus/alpha", "lateral_rectus/alpha", "eye/joint_states")
+    columns = {topic: batch_columns(trace[topic], len(configs)) for topic in topics}
     for b, config in enumerate(configs):
         alone = run_config(config)
-        for topic in ("medial_rectus/alpha", "lateral_rectus/alpha", "eye/joint_states"):
-            for k, value in enumerate(alone[topic]):
-                got = [row[b] for row in elements(trace[topic][k], len(configs))]
-                want = [float(x) for x in (value if isinstance(value, tuple) else (value,))]
-                assert np.array_equal(got, want), (config.spinal, topic, k)
+        for topic in topics:
+            assert_run_in_batch(columns[topic][:, :, b], alone[topic], (config.spinal, topic))
     _, delayed = axes_runs(base, "spinal.ia_delay_ms=1,3")
     assert [len(chunk) for chunk in sweep.chunks(delayed, 64)] == [1, 1]
 
