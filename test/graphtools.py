@@ -275,10 +275,15 @@ def cli(args, env, timeout=120) -> subprocess.CompletedProcess:
 
 
 def offline(config, env, tmp_path, name="offline.csv") -> dict:
-    """``muscle-ros simulate CONFIG`` → {column: array}."""
+    """``muscle-ros simulate CONFIG`` → {column: array}. In this process (cli.main, what
+    ``python -m muscle_ros.cli`` runs: the same code, scalar libm arithmetic, so the same
+    bits) to spare a process start per comparison; ``env`` (the graph's DDS domain) does
+    not reach an offline run."""
+    from muscle_ros.cli import main
     out = tmp_path / name
-    result = cli(["simulate", config, "--out", out], env)
-    assert result.returncode == 0, result.stdout
+    with pytest.raises(SystemExit) as done:
+        main(["simulate", str(config), "--out", str(out)])
+    assert done.value.code == 0
     with open(out) as fh:
         rows = list(csv.DictReader(fh))
     return {key: np.array([float(r[key]) for r in rows]) for key in rows[0]}

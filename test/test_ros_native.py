@@ -19,6 +19,7 @@ import numpy as np
 import pytest
 import yaml
 
+from conftest import Spawner, make_ros_env
 from graphtools import (EYE, RATE_HZ, REPO, Bringup, bag_series, muscle_topic, offline, pid_of,
                         run_alpha_only_controller, run_env, tagged, write_config)
 from muscle_ros.bag import message_counts, read_bag
@@ -570,11 +571,28 @@ def test_a_node_that_never_answers_ends_the_run_at_the_stall_timeout(tmp_path, s
     assert message_counts(bag)[EYE] > 0                     # the bag is closed and readable
 
 
-def test_bringup_options_ros_args_default_config_logs(tmp_path, spawn, env):
-    up = Bringup(spawn, env, "--duration", "5", "--layout", "single",
-                 "--ros-args", "--log-level", "debug", "-p", "progress_s:=0.05",
-                 "-p", "cns.kp:=2.5")
-    assert up.wait() == 0, up.output
+@pytest.fixture(scope="module")
+def options_run(tmp_path_factory, ros_test_environment):
+    """One recorded bring-up of the default config with the bring-up's options and ROS
+    arguments, --record-all among them: (Bringup, bag) after its end, shared by the two
+    tests below, which only read what it left (its output, run directory and bag)."""
+    tmp_path = tmp_path_factory.mktemp("options_run")
+    spawner = Spawner(make_ros_env())
+    try:
+        bag = tmp_path / "bag"
+        up = Bringup(spawner, run_env(make_ros_env(), tmp_path), "--duration", "5",
+                     "--layout", "single", "--record", bag, "--record-all",
+                     "--ros-args", "--log-level", "debug", "-p", "progress_s:=0.05",
+                     "-p", "cns.kp:=2.5")
+        up.wait()
+        yield up, bag
+    finally:
+        spawner.close()
+
+
+def test_bringup_options_ros_args_default_config_logs(tmp_path, spawn, env, options_run):
+    up, _ = options_run
+    assert up.proc.returncode == 0, up.output
     run_dir = up.run_dir
     assert "[DEBUG]" in (run_dir / "graph.log").read_text()
     resolved = yaml.safe_load((run_dir / "config.yaml").read_text())
@@ -591,11 +609,9 @@ def test_bringup_options_ros_args_default_config_logs(tmp_path, spawn, env):
     assert not again.run_dir.exists()                        # removed without --keep-logs
 
 
-def test_record_all_takes_every_topic_of_the_namespace(tmp_path, spawn, env):
-    config = write_config(tmp_path, duration=3.0, run={"layout": "single"})
-    bag = tmp_path / "bag"
-    up = Bringup(spawn, env, config, "--record", bag, "--record-all")
-    assert up.wait() == 0, up.output
+def test_record_all_takes_every_topic_of_the_namespace(options_run):
+    up, bag = options_run
+    assert up.proc.returncode == 0, up.output
     counts = message_counts(bag)
     assert counts.get("/rosout", 0) > 0                     # the nodes' log, found as it appeared
-    assert counts[EYE] == 601                               # the graph's topics, whole
+    assert counts[EYE] == 1001                              # the graph's topics, whole: 5 s, 200 Hz
