@@ -274,15 +274,17 @@ def cli(args, env, timeout=120) -> subprocess.CompletedProcess:
     return subprocess.CompletedProcess(proc.args, proc.returncode, out)
 
 
-def offline(config, env, tmp_path, name="offline.csv") -> dict:
-    """``muscle-ros simulate CONFIG`` → {column: array}. In this process (cli.main, what
-    ``python -m muscle_ros.cli`` runs: the same code, scalar libm arithmetic, so the same
-    bits) to spare a process start per comparison; ``env`` (the graph's DDS domain) does
-    not reach an offline run."""
+def offline(config, env, tmp_path, name="offline.csv", duration=None) -> dict:
+    """``muscle-ros simulate CONFIG [--duration S]`` → {column: array}. In this process
+    (cli.main, what ``python -m muscle_ros.cli`` runs: the same code, scalar libm
+    arithmetic, so the same bits) to spare a process start per comparison; ``env`` (the
+    graph's DDS domain) does not reach an offline run. No block reads run.duration_s, so a
+    shorter run is the prefix of the config's own."""
     from muscle_ros.cli import main
     out = tmp_path / name
     with pytest.raises(SystemExit) as done:
-        main(["simulate", str(config), "--out", str(out)])
+        main(["simulate", str(config), "--out", str(out),
+              *(["--duration", str(duration)] if duration is not None else [])])
     assert done.value.code == 0
     with open(out) as fh:
         rows = list(csv.DictReader(fh))

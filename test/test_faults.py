@@ -386,7 +386,7 @@ def test_sigkill_of_a_node_stops_the_graph_and_keeps_the_bag(tmp_path, spawn, en
     bag = tmp_path / "bag"
     up = Bringup(spawn, env, config, "--record", bag)
     up.wait_ticks(bag)
-    time.sleep(2.0)
+    time.sleep(1.0)          # mid-run: 20 ticks already in closed files, the run goes on
     eye = pid_of(env, "eye")
     os.kill(eye, signal.SIGKILL)
     killed = time.monotonic()
@@ -442,7 +442,9 @@ def test_interrupt_stops_cleanly_and_finalizes_the_bag(tmp_path, spawn, env, sig
     bag = tmp_path / "bag"
     up = Bringup(spawn, env, config, "--record", bag)
     up.wait_ticks(bag)
-    time.sleep(3.0)
+    # realtime: > 1 s of eye samples asserted below; stepped: every check holds for any
+    # number of ticks past the 20 in closed files (contiguous, none lost, one count)
+    time.sleep(3.0 if mode == "realtime" else 1.0)
     if sig == signal.SIGINT:
         os.killpg(up.proc.pid, sig)              # what a Ctrl-C in its terminal does
     else:
@@ -489,7 +491,7 @@ def test_sigkill_of_the_bringup_takes_the_children_and_the_bag_recovers(tmp_path
     up = Bringup(spawn, env, config, "--record", bag)
     run_dir = up.run_dir
     up.wait_ticks(bag)
-    time.sleep(2.0)
+    time.sleep(1.0)          # mid-run: 20 ticks already in closed files, the run goes on
     assert len(tagged(env)) == 9                 # the bring-up and its 8 children
     os.kill(up.proc.pid, signal.SIGKILL)
     killed = time.monotonic()

@@ -98,7 +98,9 @@ def test_a_stepped_graph_over_a_veth_pair_equals_offline(tmp_path, spawn, ros_en
     assert_only_the_pair(a, b)
     env = ns_env(ros_env, tmp_path)
     env_a, env_b = {**env, **DISCOVERY[discovery](b)}, {**env, **DISCOVERY[discovery](a)}
-    config = write_config(tmp_path, duration=3.0, run={
+    # 1.5 s: the saccade at 0.5 s and 1 s of its response cross the pair, every tick
+    # compared; a longer run repeats the same messages over the same matched pair
+    config = write_config(tmp_path, duration=1.5, run={
         "discovery_range": env_a["ROS_AUTOMATIC_DISCOVERY_RANGE"]})
     before = {side.netns: side.counters() for side in (a, b)}
     cns = start_cns(spawn, b, env_b, config, tmp_path / "cns.log")

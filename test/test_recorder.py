@@ -18,6 +18,7 @@ from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_typestore
 
 import graphtools
+from conftest import Spawner, make_ros_env
 from muscle_ros.bag import BagWriter, message_counts, read_bag, recover
 
 REPO = Path(__file__).resolve().parents[1]
@@ -154,23 +155,62 @@ def anyreader_counts(bag):
     return counts
 
 
-@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
-def test_signal_finalizes_bag(tmp_path, spawn, env, sig):
-    n_msgs = 200
-    bag = tmp_path / 'bag'
-    t_start = time.time_ns()
-    recorder = start_recorder(spawn, env, bag, split_seconds=60)
-    publisher = run_python(spawn, env, '-c', PUBLISHER, 'burst', str(n_msgs), '-')
-    expect_line(publisher, 'ACKED')
-    assert 'test_recorder' in publisher.stdout.readline().split()  # --ros-args applied
-    assert message_counts(bag) == dict.fromkeys(TOPICS, 0)  # the open file is not listed
+def next_line(proc, timeout=60.0) -> str:
+    """The next stdout line of ``proc`` (stripped), or what stopped it."""
+    import selectors
+    with selectors.DefaultSelector() as sel:
+        sel.register(proc.stdout, selectors.EVENT_READ)
+        return proc.stdout.readline().strip() if sel.select(timeout) else f'nothing in {timeout} s'
 
-    recorder.send_signal(sig)
-    out, err = recorder.communicate(timeout=10)
-    t_exit = time.time_ns()
-    assert recorder.returncode == 0, err
+
+SIGNALS = {'SIGINT': signal.SIGINT, 'SIGTERM': signal.SIGTERM}
+N_BURST = 200
+
+
+@pytest.fixture(scope='module')
+def signalled_bags(tmp_path_factory, ros_test_environment):
+    """For SIGINT and SIGTERM each: a recorder and a burst publisher on a DDS domain of
+    their own, the two pairs started at once (nothing joins them); once the burst is
+    acknowledged the recorder gets the signal. → name → what the test reads."""
+    spawner = Spawner(make_ros_env())
+    domains = random.sample(range(1, 201), len(SIGNALS))
+    runs = {}
+    try:
+        t_start = time.time_ns()
+        for (name, sig), domain in zip(SIGNALS.items(), domains):
+            env = dict(make_ros_env(), ROS_DOMAIN_ID=str(domain))
+            bag = tmp_path_factory.mktemp(name) / 'bag'
+            runs[name] = {'sig': sig, 'bag': bag, 't_start': t_start,
+                          'recorder': start_recorder(spawner, env, bag, split_seconds=60),
+                          'publisher': run_python(spawner, env, '-c', PUBLISHER, 'burst',
+                                                  str(N_BURST), '-')}
+        for run in runs.values():
+            run['acked'] = next_line(run['publisher'])
+            if run['acked'] != 'ACKED':            # its stderr says why (read once it is dead)
+                run['publisher'].kill()
+                run['publisher_err'] = run['publisher'].stderr.read()
+            run['names'] = run['publisher'].stdout.readline().split()   # printed with ACKED
+            run['listed_while_open'] = message_counts(run['bag'])
+            recorder = run['recorder']
+            recorder.send_signal(run['sig'])
+            run['out'], run['err'] = recorder.communicate(timeout=10)
+            run['t_exit'] = time.time_ns()
+            run['returncode'] = recorder.returncode
+        yield runs
+    finally:
+        spawner.close()
+
+
+@pytest.mark.parametrize('name', SIGNALS)
+def test_signal_finalizes_bag(signalled_bags, name):
+    run = signalled_bags[name]
+    n_msgs, bag = N_BURST, run['bag']
+    assert run['acked'] == 'ACKED', run.get('publisher_err')
+    assert 'test_recorder' in run['names']  # --ros-args applied
+    assert run['listed_while_open'] == dict.fromkeys(TOPICS, 0)  # the open file is not listed
+    assert run['returncode'] == 0, run['err']
     expected = dict.fromkeys(TOPICS, n_msgs)
-    assert json.loads(out) == {'bag': str(bag), 'counts': expected}
+    assert json.loads(run['out']) == {'bag': str(bag), 'counts': expected}
     assert message_counts(bag) == expected
     assert anyreader_counts(bag) == expected
     assert mcap_counts(bag) == expected
@@ -180,7 +220,7 @@ def test_signal_finalizes_bag(tmp_path, spawn, env, sig):
     stamps = [t for topic in data.values() for t, _ in topic]
     # receive wall time: DDS-acknowledged samples may still wait in the reader's queue
     # when the signal comes, and the recorder takes them while it drains
-    assert all(t_start < t < t_exit for t in stamps)
+    assert all(run['t_start'] < t < run['t_exit'] for t in stamps)
 
 
 def test_sigkill_loses_at_most_one_second(tmp_path, spawn, env):

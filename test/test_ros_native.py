@@ -498,9 +498,9 @@ def test_a_publisher_outside_the_stepped_graph_is_ignored_and_named(tmp_path, sp
     assert up.wait() == 0, up.output
     assert sent["sent"] > 20
     assert "publishers from outside the graph" in up.output
-    sim = offline(config, env, tmp_path)
     series = bag_series(bag)                                # the intruder's NaNs: not used,
     n = len(series["theta"])                                # and not in the bag
+    sim = offline(config, env, tmp_path, duration=n / RATE_HZ)   # n + 1 rows, not 300 s
     assert n > 20 and all(len(v) == n for k, v in series.items())
     assert np.array_equal(series["theta"], sim["theta"][:n])
     assert np.array_equal(series["medial_rectus_alpha"], sim["medial_rectus_alpha"][:n])
