@@ -205,12 +205,16 @@ def resolve_executable(controller: str) -> str:
 
 
 def commands(topology: Topology, config_path: Path, record: Path | None,
-             ros_args=(), record_topics=(), record_all=False) -> dict:
+             ros_args=(), record_topics=(), record_all=False, wiring_path=None) -> dict:
     """process name → argv of every child process, the conductor's first. Every node gets
-    the config, ``conducted``, the namespace, then ``ros_args`` (the user's, last)."""
+    the config, ``conducted``, the namespace, the wiring (``Topology.wiring``'s file, if
+    any: then a node process builds its own blocks only), then ``ros_args`` (the user's,
+    last)."""
     config = topology.config
     common = ["-p", f"config:={config_path}", "-p", "conducted:=true",
               "-p", f"expect_recorder:={str(record is not None).lower()}"]
+    if wiring_path is not None:
+        common += ["-p", f"wiring:={wiring_path}"]
     if topology.namespace:               # the graph's clock too: /clock → <ns>/clock
         common += ["-r", f"__ns:={topology.namespace}",
                    "-r", f"{CLOCK_TOPIC}:={topology.namespace}{CLOCK_TOPIC}"]
@@ -436,20 +440,23 @@ def up(config_path=None, record=None, log=_print, ros_args=(), keep_logs=False,
         keep_logs = keep_logs or log_dir is not None
         run_dir = (_log_dir(Path(log_dir)) if log_dir is not None
                    else Path(tempfile.mkdtemp(prefix="muscle_ros_")))
-        resolved = run_dir / "config.yaml"
+        resolved, wiring = run_dir / "config.yaml", run_dir / "graph.json"
         try:                                  # every check before anything is started
-            argvs = commands(topology, resolved, record, ros_args, record_topics, record_all)
+            argvs = commands(topology, resolved, record, ros_args, record_topics, record_all,
+                             wiring)
         except ConfigError as err:
             if log_dir is None:
                 shutil.rmtree(run_dir)
             raise ConfigError(f"{config.source}: {err}") from None
         resolved.write_text(yaml.safe_dump(config.as_dict(), sort_keys=False))
+        wiring.write_text(json.dumps(topology.wiring()))    # the blocks are built once, here
         if any(arg in PARAMETER_FLAGS for arg in ros_args):     # last: a dump's bookkeeping
             from .nodes.parameters import bookkeeping_file          # keys lose to ours
             own = run_dir / "bringup_params.yaml"
-            own.write_text(json.dumps(bookkeeping_file(topology, resolved, record is not None)))
+            own.write_text(json.dumps(bookkeeping_file(topology, resolved, record is not None,
+                                                       wiring)))
             argvs = commands(topology, resolved, record, [*ros_args, "--params-file", str(own)],
-                             record_topics, record_all)
+                             record_topics, record_all, wiring)
     except ConfigError as err:
         log(f"error: {err}")
         return 2

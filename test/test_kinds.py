@@ -8,7 +8,9 @@ module that registers it.
 from __future__ import annotations
 
 import csv
+import dataclasses
 import importlib
+import json
 import sys
 
 import numpy as np
@@ -172,3 +174,88 @@ def test_a_toy_kind_runs_offline_and_in_the_stepped_graph(tmp_path, ros_env):
         assert column[0] == 0.0 and column[-1] == pytest.approx(np.sum(force[:-1]) * DT)
         got = [msg.data for _, msg in recorded[f"/{m}/impulse"]]
         assert got == column, m
+
+
+@pytest.fixture
+def counted(monkeypatch):
+    """Every kind record's builder counting its calls: kind name → constructions."""
+    made = {}
+    for name, record in list(registry._REGISTRY.items()):
+        def build(*args, _build=record.build, _name=name):
+            made[_name] = made.get(_name, 0) + 1
+            return _build(*args)
+        monkeypatch.setitem(registry._REGISTRY, name, dataclasses.replace(record, build=build))
+    return made
+
+
+def test_the_wiring_answers_without_a_block(tmp_path):
+    """Topology.from_wiring (the bring-up's graph.json) gives what Topology gives: ports,
+    readers, counts, what is ours, progress; the values at tick 0 to the bit and type."""
+    config = load(write_config(tmp_path, run={"tick_ratio": {"eye": 2}}))
+    built = Topology(config)
+    read = Topology.from_wiring(config, json.loads(json.dumps(built.wiring())))
+    assert all(n.block is None for n in read.nodes)
+    assert [(n.name, n.kind, n.muscle, n.process, n.tick_ratio) for n in read.nodes] == \
+        [(n.name, n.kind, n.muscle, n.process, n.tick_ratio) for n in built.nodes]
+    for ours, theirs in zip(built.nodes, read.nodes):
+        assert theirs.inputs == ours.inputs and theirs.outputs == {
+            key: Port(p.topic, p.kind) for key, p in ours.outputs.items()}
+        initial = ours.initial_outputs()
+        assert [(type(v), v) for v in theirs.initial_outputs().values()] == \
+            [(type(initial[k]), initial[k]) for k in theirs.outputs]
+    for question in ("types", "controller_topics", "progress_topics"):
+        assert getattr(read, question)() == getattr(built, question)()
+    for recorder in (False, True):
+        assert read.subscriber_counts(recorder) == built.subscriber_counts(recorder)
+    assert read.multirate and {t: read.every(t) for t in read.types()} == \
+        {t: built.every(t) for t in built.types()}
+    assert [t for t in read.types() if read.guarded(t)] == \
+        [t for t in built.types() if built.guarded(t)]
+
+
+def test_a_conducted_node_given_the_wiring_builds_its_block_only(tmp_path, counted):
+    """Issue 16: a node process of the bring-up (``wiring:=`` its graph.json) builds one
+    block, its own, at its tick ratio; without the wiring it builds the whole topology.
+    A malformed first JointState holds its publisher's tick-0 value read from the wiring."""
+    import rclpy
+    from sensor_msgs.msg import JointState
+    from muscle_ros.graph.blocks import JOINT
+    from muscle_ros.nodes.block_node import BlockNode
+    from muscle_ros.nodes.conductor import Conductor
+    path = write_config(tmp_path, run={"rate_hz": 200.0, "tick_ratio": {"medial_rectus": 5}},
+                        delays={"efferent_ms": 10.0})     # 2 graph ticks, 0 of its own
+    config = load(path)
+    topology = Topology(config)
+    wiring = tmp_path / "graph.json"
+    wiring.write_text(json.dumps(topology.wiring()))
+    counted.clear()
+    base = ["test", "--ros-args", "-p", f"config:={path}", "-p", "conducted:=true"]
+    rclpy.init(args=[*base, "-p", f"wiring:={wiring}"])
+    try:
+        for kind, muscle in (("eye", None), ("muscle", "medial_rectus"),
+                             ("spindle", "medial_rectus"), ("cns", None)):
+            counted.clear()
+            node = BlockNode(kind, muscle=muscle)
+            assert counted == {kind: 1}
+            assert node.topology.subscriber_counts(False) == topology.subscriber_counts(False)
+            if kind == "muscle":
+                assert (node.every, node.block.efferent_ticks) == (5, 0)
+            if kind == "eye":
+                node._on_input("medial_rectus", JOINT, JointState())      # no fields
+                spec = topology.node("medial_rectus")
+                assert list(node._inbox["medial_rectus"]) == [spec.initial_outputs()["state"]]
+            node.destroy_node()
+        counted.clear()
+        conductor = Conductor()                   # its process: the target's block only
+        assert counted == {"target": 1}
+        conductor.target.destroy_node()
+        conductor.destroy_node()
+    finally:
+        rclpy.try_shutdown()
+    rclpy.init(args=base)                         # by hand: the topology built as before
+    try:
+        counted.clear()
+        BlockNode("eye").destroy_node()
+        assert set(counted) == {n.kind for n in topology.nodes}
+    finally:
+        rclpy.try_shutdown()

@@ -9,9 +9,10 @@ Topic names here are absolute: ``run.namespace`` + the blocks' relative names.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+import json
+from dataclasses import dataclass, field, replace
 
-from .blocks import JOINT
+from .blocks import JOINT, ImpedanceSample, JointSample, Port
 from .kinds import kind, kinds
 from .schema import Config, ConfigError
 
@@ -32,7 +33,10 @@ RESERVED_PROCESSES = ("conductor", "graph", "recorder", CONTROLLER)
 @dataclass(frozen=True)
 class NodeSpec:
     """One node of the graph: ROS name, kind (its executable), block, muscle, process, and
-    its tick ratio n (it steps and publishes at the ticks k ≡ 0 mod n)."""
+    its tick ratio n (it steps and publishes at the ticks k ≡ 0 mod n). ``inputs`` and
+    ``outputs``: its block's ports; ``initial``: its block's initial outputs, which a
+    topology read from its wiring (:meth:`Topology.from_wiring`) holds in place of the
+    block (``block`` None there)."""
 
     name: str
     kind: str
@@ -40,6 +44,15 @@ class NodeSpec:
     muscle: str | None
     process: str
     tick_ratio: int = 1
+    inputs: dict = field(default_factory=dict, compare=False)
+    outputs: dict = field(default_factory=dict, compare=False)
+    initial: dict | None = field(default=None, compare=False)
+
+    def initial_outputs(self) -> dict:
+        """Output key → what this node publishes at tick 0."""
+        if self.initial is not None:
+            return self.initial
+        return self.block.initial_outputs(self.block.initial_state())
 
 
 def message_type(kind: str) -> str:
@@ -103,14 +116,63 @@ class Topology:
         for kind_name, muscle, block, ratio in built:
             process = ("graph" if layout == "single" else "conductor" if kind_name == "target"
                        else group_of.get(block.name, block.name))
-            self.nodes.append(NodeSpec(block.name, kind_name, block, muscle, process, ratio))
+            self.nodes.append(NodeSpec(block.name, kind_name, block, muscle, process, ratio,
+                                       dict(block.inputs), dict(block.outputs)))
         self.controller_ratio = tick_ratio(config, CONTROLLER, CONTROLLER)
+        self._index()
+
+    def _index(self) -> None:
+        """The publisher and the readers of every topic, from the nodes' ports."""
         self.publisher = {self.topic(p.topic): n.name for n in self.nodes
-                          for p in n.block.outputs.values()}
+                          for p in n.outputs.values()}
         self.readers = {}
         for n in self.nodes:
-            for p in n.block.inputs.values():
+            for p in n.inputs.values():
                 self.readers.setdefault(self.topic(p.topic), []).append(n.name)
+
+    # --- the wiring as data: built once by the bring-up, read by every node process -------
+    def wiring(self) -> dict:
+        """The graph's wiring as a JSON-able dict: per node its kind, muscle, process, tick
+        ratio and ports (relative topic, kind; an input's default, an output's value at
+        tick 0). :meth:`from_wiring` answers every question of this class from it without
+        a block; floats go through JSON's repr, so they come back to the bit."""
+        nodes = []
+        for n in self.nodes:
+            initial = n.initial_outputs()
+            nodes.append({"name": n.name, "kind": n.kind, "muscle": n.muscle,
+                          "process": n.process, "tick_ratio": n.tick_ratio,
+                          "inputs": {key: {"topic": p.topic, "kind": p.kind,
+                                           "default": _encode(p.default)}
+                                     for key, p in n.inputs.items()},
+                          "outputs": {key: {"topic": p.topic, "kind": p.kind,
+                                            "initial": _encode(initial[key])}
+                                      for key, p in n.outputs.items()}})
+        return {"namespace": self.namespace, "controller_ratio": self.controller_ratio,
+                "nodes": nodes}
+
+    @classmethod
+    def from_wiring(cls, config: Config, wiring: dict) -> "Topology":
+        """The topology of ``config`` read from its :meth:`wiring` (no block is built:
+        every NodeSpec's ``block`` is None)."""
+        self = cls.__new__(cls)
+        self.config = config
+        self.namespace = wiring["namespace"]
+        self.controller_ratio = wiring["controller_ratio"]
+        self.nodes = [NodeSpec(
+            n["name"], n["kind"], None, n["muscle"], n["process"], n["tick_ratio"],
+            {key: Port(p["topic"], p["kind"], _decode(p["default"]))
+             for key, p in n["inputs"].items()},
+            {key: Port(p["topic"], p["kind"]) for key, p in n["outputs"].items()},
+            {key: _decode(p["initial"]) for key, p in n["outputs"].items()})
+            for n in wiring["nodes"]]
+        self._index()
+        return self
+
+    @classmethod
+    def load_wiring(cls, config: Config, path) -> "Topology":
+        """:meth:`from_wiring` of the JSON file ``path`` (the bring-up's graph.json)."""
+        with open(path, encoding="utf-8") as f:
+            return cls.from_wiring(config, json.load(f))
 
     @staticmethod
     def _check_names(config: Config, names: list) -> None:
@@ -189,7 +251,7 @@ class Topology:
         """Every topic the graph carries (published or read) → message type."""
         out = {}
         for n in self.nodes:
-            for p in [*n.block.outputs.values(), *n.block.inputs.values()]:
+            for p in [*n.outputs.values(), *n.inputs.values()]:
                 out[self.topic(p.topic)] = message_type(p.kind)
         return out
 
@@ -209,13 +271,13 @@ class Topology:
         """Topics read from the controller slot when it is not ours → required or not.
         Only α is required of a controller (docs/running.md § The controller slot)."""
         return {self.topic(p.topic): p.default is None for n in self.nodes
-                for p in n.block.inputs.values() if not self.ours(self.topic(p.topic))}
+                for p in n.inputs.values() if not self.ours(self.topic(p.topic))}
 
     def progress_topics(self) -> dict:
         """The first output topic of every node → node: a node publishes all its outputs of a
         tick in one callback, so whoever hears these knows how far every node got. A
         controller slot that is not ours is followed on the first α topic it publishes."""
-        out = {self.topic(next(iter(n.block.outputs.values())).topic): n.name
+        out = {self.topic(next(iter(n.outputs.values())).topic): n.name
                for n in self.nodes}
         required = [t for t, needed in self.controller_topics().items() if needed]
         if required:
@@ -232,3 +294,22 @@ class Topology:
             for topic in self.progress_topics():
                 counts[topic] += 1
         return counts
+
+
+_SAMPLES = {cls.__name__: cls for cls in (JointSample, ImpedanceSample)}
+"""The tuples a port's value may be besides a float (graph/blocks.py)."""
+
+
+def _encode(value):
+    """A port's value (None, a float, a JointSample or ImpedanceSample) as JSON data."""
+    if value is None or type(value).__name__ not in _SAMPLES:
+        return None if value is None else float(value)
+    return {type(value).__name__: [float(x) for x in value]}
+
+
+def _decode(data):
+    """The value :func:`_encode` wrote."""
+    if isinstance(data, dict):
+        ((name, values),) = data.items()
+        return _SAMPLES[name](*values)
+    return data

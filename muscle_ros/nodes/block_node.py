@@ -260,17 +260,28 @@ class BlockNode(Node):
 
     def _find_block(self, topology, ours: bool):
         """This node's block. Alone: built from the config. Conducted: the peers' ports are
-        needed too (readers of each output, publishers of each input), so the topology is
-        built once per process (or ``topology`` taken) and this node's block is its own."""
+        needed too (readers of each output, publishers of each input, their values at tick
+        0): read from the bring-up's wiring (parameter ``wiring``, graph.json of the run
+        directory) with this node's block the only one built, else from ``topology`` or
+        a topology built once per process."""
         self.topology = None
+        wiring = self.declare_parameter("wiring", "", ParameterDescriptor(
+            description="the bring-up's graph.json: the other nodes' ports (set by muscle-ros "
+                        "up)", read_only=True)).value
         if not self.conducted:
             return self._build(self.config)
         if topology is None or topology.config != self.config:    # a rule for this node
-            topology = Topology(self.config)
+            topology = (Topology.load_wiring(self.config, wiring) if wiring
+                        else Topology(self.config))
         self.topology = topology
         spec = next((n for n in topology.nodes if n.kind == self.kind
                      and n.muscle == self.muscle), None) if ours else None
-        return spec.block if spec is not None else self._build(self.config)
+        if spec is None:
+            return self._build(self.config)
+        if spec.block is None:              # from the wiring: built here, at its tick ratio
+            return kind_record(self.kind).make(node_config(self.config, spec.tick_ratio),
+                                               self.muscle)
+        return spec.block
 
     # --- start --------------------------------------------------------------------------
     def _ready_when_matched(self):
@@ -403,9 +414,9 @@ class BlockNode(Node):
         topic = self.block.inputs[key].topic
         same = self.topology is not None and self.topology.config == self.config
         for node in (self.topology if same else Topology(self.config)).nodes:
-            for out, port in node.block.outputs.items():
+            for out, port in node.outputs.items():
                 if port.topic == topic:
-                    return node.block.initial_outputs(node.block.initial_state())[out]
+                    return node.initial_outputs()[out]
         return None
 
     def _on_clock(self, msg):

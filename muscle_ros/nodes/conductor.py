@@ -71,9 +71,14 @@ class Conductor(Node):
         expect_recorder = self.declare_parameter("expect_recorder", False, ParameterDescriptor(
             description="start once the recorder matched the graph's publishers",
             read_only=True)).value
+        wiring = self.declare_parameter("wiring", "", ParameterDescriptor(
+            description="the bring-up's graph.json: the graph's ports (set by muscle-ros up)",
+            read_only=True)).value
         self.config = config = load(path)
         self.progress_s = progress_s
-        self.topology = topology = Topology(config)
+        # the bring-up's wiring: no block built here but the target's (BlockNode below)
+        self.topology = topology = (Topology.load_wiring(config, wiring) if wiring
+                                    else Topology(config))
         self.mode, self.dt, self.steps = config.run["mode"], config.dt, config.steps
         self.in_flight = config.run["ticks_in_flight"]
         self.batch = max(1, self.in_flight // 2)        # ticks one /clock message releases

@@ -28,13 +28,16 @@ def group_nodes(group: str) -> list:
     try:
         path = probe.declare_parameter("config", default_config(), ParameterDescriptor(
             read_only=True)).value
+        wiring = probe.declare_parameter("wiring", "", ParameterDescriptor(
+            read_only=True)).value
     finally:
         probe.destroy_node()
     config = load(path)
     if group not in config.run["groups"]:
         raise ConfigError(f"{config.source}: --group {group}: no such group in run.groups "
                           f"(have: {', '.join(config.run['groups']) or 'none'})")
-    topology = Topology(config)                   # one for every node of the process
+    # one for every node of the process; from the bring-up's wiring, each builds its block
+    topology = Topology.load_wiring(config, wiring) if wiring else Topology(config)
     return [BlockNode(spec.kind, spec.name, spec.muscle, topology=topology)
             for spec in topology.processes[group]]
 
