@@ -212,16 +212,17 @@ def test_a_ros2_param_dump_of_a_node_loads_back(tmp_path, spawn, env):
     """`ros2 param dump /eye` (here: its list and get services, written as ros2param
     writes them) of a conducted node, fed back to the bring-up with --params-file: its
     bookkeeping keys are skipped with one note and the bring-up's own win at the node
-    (the dump's config names a run directory that is gone), the run ends well."""
+    (the dump's config and wiring name a run directory that is gone), the run ends well."""
     config = write_config(tmp_path, duration=0.5)
     node = spawn(node_argv("eye", "-p", f"config:={config}", "-p", "conducted:=true"), env=env,
                  stderr=subprocess.PIPE, text=True)
     text = probe(spawn, env, DUMP, "/eye")["dump"]
     spawn.stop(node)
     dump = yaml.safe_load(text)
-    assert {"config", "conducted", "expect_recorder", "use_sim_time", "run"} <= set(
+    assert {"config", "conducted", "expect_recorder", "use_sim_time", "run", "wiring"} <= set(
         dump["/eye"]["ros__parameters"])
     dump["/eye"]["ros__parameters"]["config"] = str(tmp_path / "gone" / "config.yaml")
+    dump["/eye"]["ros__parameters"]["wiring"] = str(tmp_path / "gone" / "graph.json")
     params = tmp_path / "eye_dump.yaml"
     params.write_text(yaml.dump(dump, default_flow_style=False))
     result = subprocess.run([sys.executable, "-m", "muscle_ros.bringup", str(config),
@@ -230,8 +231,8 @@ def test_a_ros2_param_dump_of_a_node_loads_back(tmp_path, spawn, env):
     assert result.returncode == 0, result.stdout + result.stderr
     notes = [line for line in result.stderr.splitlines() if line.startswith("note: ")]
     assert notes == ["note: skipped for some nodes: conducted, config, expect_recorder, "
-                     "run.mode, run.rate_hz, use_sim_time (what the bring-up and the mode "
-                     "set, the graph's run.*: a ros2 param dump's bookkeeping)"], result.stderr
+                     "run.mode, run.rate_hz, use_sim_time, wiring (what the bring-up and the "
+                     "mode set, the graph's run.*: a ros2 param dump's bookkeeping)"], result.stderr
     assert "done: 101 ticks" in result.stdout, result.stdout
 
 
