@@ -96,11 +96,14 @@ class PlantModel:
     def length(self, i, theta):
         """L_i(θ) [L/L_o], clipped to the model's range like the muscle block."""
         L = self.muscles[i]["neutral_length"] - self.arms[i] * theta
+        if L.__class__ is float:        # pulse_rate's bisection: no numpy on scalars
+            return min(max(L, LENGTH_RANGE[0]), LENGTH_RANGE[1])
         return np.clip(L, *LENGTH_RANGE)
 
     def force(self, i, alpha, theta):
         """Isometric F_o F_ISO(α, L_i(θ)) [N], α clipped to [0, 120] pps (floats or arrays)."""
-        rate = np.clip(alpha, *ALPHA_RANGE)
+        rate = (min(max(alpha, ALPHA_RANGE[0]), ALPHA_RANGE[1]) if alpha.__class__ is float
+                else np.clip(alpha, *ALPHA_RANGE))
         return self.muscles[i]["max_force"] * self.models[i].net_force(rate,
                                                                        self.length(i, theta))
 

@@ -127,6 +127,9 @@ class ControlModel:
         self._k_columns = [np.array(column)[:, None] for column in zip(*c.stiffness)]
         self._center = c.length_center
         self._inv_scale = 1.0 / c.length_scale
+        # the float path's Horner coefficients, highest power first
+        self._rest_desc = (c.rest[-1], tuple(c.rest[-2::-1]))
+        self._k_desc = tuple((row[-1], tuple(row[-2::-1])) for row in reversed(c.stiffness))
 
     @classmethod
     def published(cls, policy: str = "clip") -> "ControlModel":
@@ -162,7 +165,29 @@ class ControlModel:
 
     def net_force(self, alpha, L):
         """K(α, L)·(L − L0(α)), unsaturated (negative below the rest length) [F/F_o]."""
+        if alpha.__class__ is float and L.__class__ is float:
+            lo, hi = self.length_range
+            if ALPHA_RANGE[0] <= alpha <= ALPHA_RANGE[1] and lo <= L <= hi:   # not NaN either
+                return self._net_force_float(alpha, L)
         return self._chunked(self._net_force, alpha, L)
+
+    def _net_force_float(self, alpha: float, L: float) -> float:
+        """:meth:`_net_force` of floats inside the ranges, the same operations in the same
+        order (bit-identical) without the checks and calls: the blocks call it several
+        times per muscle per tick (docs/benchmarks.md)."""
+        a = alpha * (1.0 / ALPHA_SCALE)
+        ell = (L - self._center) * self._inv_scale
+        h = []
+        for top, tail in self._k_desc:                 # k_3(ℓ), k_2(ℓ), k_1(ℓ), k_0(ℓ)
+            acc = top
+            for c in tail:
+                acc = acc * ell + c
+            h.append(acc)
+        top, tail = self._rest_desc
+        rest = top
+        for c in tail:
+            rest = rest * a + c
+        return (((h[0] * a + h[1]) * a + h[2]) * a + h[3]) * (L - rest)
 
     def force(self, alpha, L):
         """sat₀(K(α, L)·(L − L0(α))) ≥ 0 [F/F_o]."""

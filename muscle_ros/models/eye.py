@@ -68,28 +68,29 @@ TAYLOR_TERMS = 10
 the remainder is below (1/8)^11/11! ≈ 3·10⁻¹⁸, under a double's rounding."""
 
 
-def _mul(p, q):
-    """2×2 product of row-major tuples (a, b, c, d)."""
-    return (p[0] * q[0] + p[1] * q[2], p[0] * q[1] + p[1] * q[3],
-            p[2] * q[0] + p[3] * q[2], p[2] * q[1] + p[3] * q[3])
-
-
 def _exp_phi1(z):
     """(e^Z, φ₁(Z)) of a 2×2 Z by scaling and squaring: e^{2Z} = (e^Z)²,
-    φ₁(2Z) = φ₁(Z)(e^Z + I)/2."""
-    norm = max(abs(z[0]) + abs(z[2]), abs(z[1]) + abs(z[3]))
+    φ₁(2Z) = φ₁(Z)(e^Z + I)/2. Written out in scalars (row-major a, b, c, d), not tuples:
+    the eye's impedance step calls it three times a tick (docs/benchmarks.md)."""
+    z0, z1, z2, z3 = z
+    norm = max(abs(z0) + abs(z2), abs(z1) + abs(z3))
     squarings = max(0, math.ceil(math.log2(norm * 8.0))) if norm > 0.0 else 0
-    w = tuple(x * 0.5 ** squarings for x in z)
-    e = phi = (1.0, 0.0, 0.0, 1.0)
+    scale = 0.5 ** squarings
+    w0, w1, w2, w3 = z0 * scale, z1 * scale, z2 * scale, z3 * scale
+    e0, e1, e2, e3 = p0, p1, p2, p3 = 1.0, 0.0, 0.0, 1.0
     for n in range(TAYLOR_TERMS, 0, -1):            # Horner: I + W/n (I + W/(n+1) (…))
-        e = tuple(x / n for x in _mul(w, e))
-        e = (e[0] + 1.0, e[1], e[2], e[3] + 1.0)
-        phi = tuple(x / (n + 1) for x in _mul(w, phi))
-        phi = (phi[0] + 1.0, phi[1], phi[2], phi[3] + 1.0)
+        m = n + 1
+        e0, e1, e2, e3 = ((w0 * e0 + w1 * e2) / n + 1.0, (w0 * e1 + w1 * e3) / n,
+                          (w2 * e0 + w3 * e2) / n, (w2 * e1 + w3 * e3) / n + 1.0)
+        p0, p1, p2, p3 = ((w0 * p0 + w1 * p2) / m + 1.0, (w0 * p1 + w1 * p3) / m,
+                          (w2 * p0 + w3 * p2) / m, (w2 * p1 + w3 * p3) / m + 1.0)
     for _ in range(squarings):
-        phi = tuple(0.5 * x for x in _mul(phi, (e[0] + 1.0, e[1], e[2], e[3] + 1.0)))
-        e = _mul(e, e)
-    return e, phi
+        q0, q3 = e0 + 1.0, e3 + 1.0
+        p0, p1, p2, p3 = (0.5 * (p0 * q0 + p1 * e2), 0.5 * (p0 * e1 + p1 * q3),
+                          0.5 * (p2 * q0 + p3 * e2), 0.5 * (p2 * e1 + p3 * q3))
+        e0, e1, e2, e3 = (e0 * e0 + e1 * e2, e0 * e1 + e1 * e3,
+                          e2 * e0 + e3 * e2, e2 * e1 + e3 * e3)
+    return (e0, e1, e2, e3), (p0, p1, p2, p3)
 
 
 def linear_step(J: float, beta: float, k: float, theta: float, omega: float, torque: float,
