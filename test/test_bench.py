@@ -314,3 +314,73 @@ def test_quick_bench_end_to_end(tmp_path, ros_env):
     for layout, row in sc["layouts"].items():
         assert all(positive(v) for v in row["stepped_step_ms"]), layout
         assert all(positive(v) for v in row["realtime_rate_hz"]), layout
+
+
+def test_reused_message_equals_a_new_one():
+    """BlockNode fills one message per output (block_node.fill_message): what it publishes
+    equals the message to_message builds, also when the sample's kind changes."""
+    from builtin_interfaces.msg import Time
+    from muscle_ros.graph.blocks import JOINT, SCALAR, ImpedanceSample, JointSample
+    from muscle_ros.nodes.block_node import fill_message, new_message, to_message
+    stamp = Time(sec=3, nanosec=7)
+    scalar = new_message(SCALAR, "m/alpha")
+    for value in (1.5, -2.0):
+        assert fill_message(scalar, SCALAR, value, "m/alpha", stamp) == to_message(
+            SCALAR, value, "m/alpha", stamp)
+    joint = new_message(JOINT, "eye/joint_states")
+    for value in (JointSample(0.1, 0.2, 0.3), JointSample(0.4, 0.5, 0.6),
+                  ImpedanceSample(1.0, 2.0, 3.0, 4.0, 5.0, 6.0),
+                  ImpedanceSample(-1.0, -2.0, -3.0, -4.0, -5.0, -6.0),
+                  JointSample(7.0, 8.0, 9.0)):
+        filled = fill_message(joint, JOINT, value, "eye/joint_states", stamp)
+        assert filled is joint
+        assert filled == to_message(JOINT, value, "eye/joint_states", stamp)
+
+
+def test_human_offline_figures_and_block_costs():
+    res = harness.bench_offline_human(0.05)
+    assert res["steps"] == round(0.05 * res["rate_hz"])
+    assert positive(res["rtf"]) and positive(res["step_us"])
+    names = {n.name for n in Topology(load(harness.human_config())).nodes}
+    assert set(res["block_us_per_tick"]) == names
+    assert all(math.isfinite(v) and v >= 0 for v in res["block_us_per_tick"].values())
+
+
+def test_topology_floor_targets():
+    """The targets of the bare topology and of the human preset, from a report."""
+    res = {"offline": {"rtf": 25.0, "sim_s": 1.0, "step_us": 40.0, "human_rtf": 12.0,
+                       "human": {"rate_hz": 1000.0}},
+           "realtime": {"max_rate_hz": 500.0, "bare_topology_max_rate_hz": 500.0,
+                        "hops_held": {"rate_hz": 500.0}, "held_hop_p99_ms": 0.8,
+                        "bare_topology_hop_p99_ms": 0.5, "human_max_rate_hz": 960.0},
+           "stepped": {"step_ms_multiprocess": 1.8, "bare_topology_step_ms_multiprocess": 1.5,
+                       "human_step_ms_single_process": 1.2, "human_rate_hz": 1000.0}}
+    met = {r["target"]: r["met"] for r in bench.targets(res)}
+    assert met["offline, human preset ≥ 20× real time (1000 Hz)"] is False
+    assert met["realtime, one process per node: max held rate ≥ 0.9× the bare topology's"]
+    assert met["hop p99 ≤ 1.5× the bare topology's (at the held 500 Hz)"] is False
+    assert met["realtime, human preset, one process: ≥ 950 Hz at 1 kHz asked"] is True
+    assert met["stepped, processes: step ≤ 1.25× the bare topology's"] is True
+    assert met["stepped, human preset, single process: faster than real time"] is False
+
+
+@pytest.mark.ros
+def test_tiny_bare_topology(tmp_path):
+    """The default graph's topology bare: stepped for 21 ticks, realtime at 100 Hz with a
+    probe on its topics."""
+    params = dict(bench.QUICK, rt_warmup_s=0.2, rt_window_s=0.5)
+    b = bench.Bench(params, tmp_path, bench.free_domain())
+    config = bench.default_config()
+    try:
+        stepped = b.bare_topology_stepped(config, 21, timeout=120)
+        realtime = b.bare_topology_realtime(config, 100.0)
+    finally:
+        b.procs.close()
+    topology = Topology(load(config))
+    assert "error" not in stepped, stepped
+    assert stepped["ticks"] == 21 and positive(stepped["step_ms"])
+    assert stepped["nodes"] == len(topology.nodes)
+    assert "error" not in realtime, realtime
+    assert set(realtime["node_rate_hz"]) == {n.name for n in topology.nodes}
+    assert positive(realtime["rate_hz"]) and realtime["processes"] == len(topology.processes)
+    assert not b.procs.children

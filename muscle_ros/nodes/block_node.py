@@ -122,6 +122,37 @@ def to_message(kind: str, value, topic: str, stamp):
     return msg
 
 
+def new_message(kind: str, topic: str):
+    """The one message object an output publishes every tick (:func:`fill_message`):
+    rclpy serializes a message when it is published, so it can be filled again."""
+    if kind != JOINT:
+        return Float64()
+    msg = JointState()
+    msg.name = [joint_name(topic)]
+    return msg
+
+
+def fill_message(msg, kind: str, value, topic: str, stamp):
+    """``msg`` (from :func:`new_message`) holding what :func:`to_message` would build: the
+    fields set in place, no new objects on the hot path."""
+    if kind != JOINT:
+        msg.data = value
+        return msg
+    impedance = isinstance(value, ImpedanceSample)
+    position, velocity, effort = msg.position, msg.velocity, msg.effort
+    if len(position) != 1 + impedance:           # first use, or the sample's kind changed
+        fresh = to_message(kind, value, topic, stamp)
+        msg.name, msg.position, msg.velocity, msg.effort = (
+            fresh.name, fresh.position, fresh.velocity, fresh.effort)
+    else:
+        position[0], velocity[0], effort[0] = value.position, value.velocity, value.effort
+        if impedance:
+            position[1], velocity[1], effort[1] = (value.stiffness, value.viscosity,
+                                                   value.curvature)
+    msg.header.stamp = stamp
+    return msg
+
+
 def from_message(kind: str, msg):
     """Float64 → float; JointState → JointSample, or ImpedanceSample if it has the second
     joint of :func:`to_message` (None if a field is missing or not finite)."""
@@ -190,6 +221,10 @@ class BlockNode(Node):
         self._pubs = {key: (port, self.create_publisher(
             message_type(port.kind), port.topic, graph_qos(self.mode, self.conducted),
             **QUIET_PUBLISHER)) for key, port in self.block.outputs.items()}
+        self._messages = {key: new_message(port.kind, port.topic)
+                          for key, port in self.block.outputs.items()}
+        # s in block.step (realtime), s publishing, the last publish, s between publishes
+        self._tick_cost = [0.0, 0.0, None, 0.0]
         self._inbox = {key: deque() for key in self.block.inputs}
         self._latest = {key: p.default for key, p in self.block.inputs.items()
                         if p.default is not None}
@@ -398,20 +433,28 @@ class BlockNode(Node):
                     f"its last value held")
 
     def _on_timer(self):
+        started = time.perf_counter()
         if self.tick and len(self._latest) == len(self.block.inputs):
             self.state, outputs = self.block.step(self.state, dict(self._latest), self.dt)
         else:
             outputs = self.block.initial_outputs(self.state)
+        self._tick_cost[0] += time.perf_counter() - started
         self._publish(outputs, self.get_clock().now().to_msg())
         self.tick += 1
 
     def _publish(self, outputs, stamp):
-        self._last_publish = time.monotonic()
+        self._last_publish = now = time.monotonic()
         if self._first_publish is None:
             self._first_publish = self._last_publish
         self._check_counters()
+        started = time.perf_counter()
+        messages = self._messages
         for key, (port, pub) in self._pubs.items():
-            pub.publish(to_message(port.kind, outputs[key], port.topic, stamp))
+            pub.publish(fill_message(messages[key], port.kind, outputs[key], port.topic, stamp))
+        self._tick_cost[1] += time.perf_counter() - started
+        if self._tick_cost[2] is not None:           # realtime: the callback's period
+            self._tick_cost[3] += now - self._tick_cost[2]
+        self._tick_cost[2] = now
 
     # --- Fault reporting (docs/reliability.md) -------------------------------------------
     # A rate-limited warning when the block's bad-input Counters grow (checked before every
@@ -437,12 +480,19 @@ class BlockNode(Node):
             f"(last valid value held); {self.malformed} so far", throttle_duration_sec=1.0)
 
     def fault_report(self) -> dict:
-        """{"node", "counters", "malformed", "published", "parameters_set", "rate_hz"}: bad
-        input handled, messages sent, the parameters set at run time (from which tick),
-        ticks per wall second from the first publish to the last."""
+        """{"node", "counters", "malformed", "published", "parameters_set", "rate_hz",
+        "tick_us"}: bad input handled, messages sent, the parameters set at run time (from
+        which tick), ticks per wall second from the first publish to the last, and the mean
+        µs per tick in the block's step (realtime), in publishing, and between two ticks:
+        what is left of a tick for the rest of the executor (docs/benchmarks.md)."""
         counters = getattr(self.state, "counters", None)
         span = (self._last_publish - self._first_publish) if self.tick > 1 else 0.0
-        return {"node": self.get_name(),
+        step_s, publish_s, _, period_s = self._tick_cost
+        ticks = max(self.tick, 1)
+        tick_us = {"step": step_s / ticks * 1e6 if self.mode == "realtime" else None,
+                   "publish": publish_s / ticks * 1e6,
+                   "period": period_s / (self.tick - 1) * 1e6 if self.tick > 1 else None}
+        return {"node": self.get_name(), "tick_us": tick_us,
                 "counters": counters._asdict() if counters is not None else {},
                 "malformed": self.malformed,
                 "published": {pub.topic_name: self.tick for _, pub in self._pubs.values()},

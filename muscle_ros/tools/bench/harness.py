@@ -45,6 +45,7 @@ FULL = dict(points=1_000_000, model_repeats=7, scalar_calls=50_000, offline_s=30
             scaling=MUSCLE_COUNTS, scaling_offline_s=5.0, scaling_stepped_ticks=1000,
             scaling_bare=True, scaling_realtime=True, scaling_realtime_hz=250.0,
             single_rates=(250.0, 500.0, 1000.0), held_hops=True, loop_extra_rates=(250.0,),
+            human_rates=(1000.0, 500.0, 250.0), human_layouts=("single", "groups", "processes"),
             netns_rate_hz=200.0, sweep_s=10.0, sweep_grid=(32, 32), sweep_batch=256,
             sweep_cli_runs=8, sweep_loop_runs=16)
 QUICK = dict(points=1_000_000, model_repeats=3, scalar_calls=20_000, offline_s=3.0,
@@ -53,6 +54,7 @@ QUICK = dict(points=1_000_000, model_repeats=3, scalar_calls=20_000, offline_s=3
              scaling_offline_s=2.0, scaling_stepped_ticks=300, scaling_bare=False,
              scaling_realtime=True, scaling_realtime_hz=250.0, single_rates=(),
              loop_extra_rates=(), held_hops=False, netns_rate_hz=200.0, sweep_s=3.0,
+             human_rates=(1000.0, 500.0, 250.0), human_layouts=("single", "groups", "processes"),
              sweep_grid=(16, 16), sweep_batch=256, sweep_cli_runs=4, sweep_loop_runs=8)
 
 
@@ -160,6 +162,40 @@ def bench_offline(duration_s=10.0, repeats=1, config=None) -> dict:
     data = load(config or default_config()).as_dict()
     data["run"]["rate_hz"] = 1000.0
     return offline_step(data, duration_s, repeats)
+
+
+def human_config() -> str:
+    """The human preset beside the default config (config/oculomotor_human.yaml)."""
+    return str(Path(default_config()).with_name("oculomotor_human.yaml"))
+
+
+def bench_offline_human(duration_s=10.0, repeats=1) -> dict:
+    """:func:`offline_step` of the human preset at its own rate (``run.rate_hz``), with the
+    CPU per block per tick of one more run (each block's ``step`` timed)."""
+    data = load(human_config()).as_dict()
+    out = offline_step(data, duration_s, repeats)
+    out["block_us_per_tick"] = block_costs(data, duration_s)
+    return out
+
+
+def block_costs(config_data: dict, duration_s: float) -> dict:
+    """block name → µs of CPU (thread time) per tick in its ``step``, offline."""
+    from ...graph.simulate import run
+    data = json.loads(json.dumps(config_data))
+    data["run"]["duration_s"] = float(duration_s)
+    config = validate(data, "<bench>")
+    blocks = [n.block for n in Topology(config).nodes]
+    cost = dict.fromkeys((b.name for b in blocks), 0.0)
+    clock = time.thread_time
+    for b in blocks:
+        def timed(state, inputs, dt, step=b.step, name=b.name):
+            t = clock()
+            result = step(state, inputs, dt)
+            cost[name] += clock() - t
+            return result
+        b.step = timed
+    run(blocks, config.steps, config.dt)
+    return {name: c / config.steps * 1e6 for name, c in cost.items()}
 
 
 def bench_sweep(duration_s=3.0, grid=(16, 16), batch=256, cli_runs=4, loop_runs=8,
@@ -442,7 +478,9 @@ class Bench:
                 time.sleep(0.05)
             cpu, processes = self._cpu_window(lambda: children_of(bring.proc.pid))
             bring.proc.wait(timeout=120.0)
-            rates = {r["node"]: r["rate_hz"] for r in json_reports(run_dir) if "node" in r}
+            reports = [r for r in json_reports(run_dir) if "node" in r]
+            rates = {r["node"]: r["rate_hz"] for r in reports}
+            tick_us = {r["node"]: r["tick_us"] for r in reports if "tick_us" in r}
         except Exception as err:      # noqa: BLE001 — a run's failure is its result
             return {"error": f"{type(err).__name__}: {err}"}
         finally:
@@ -455,7 +493,8 @@ class Bench:
                               if silent else "") + f"bring-up {bring.status()}: "
                              f"{bring.out.read_text(errors='replace').strip()[-300:]}"}
         return {"rate_hz_requested": rate, "rate_hz": min(rates.values()),
-                "node_rate_hz": rates, "cpu_percent_total": cpu, "processes": processes}
+                "node_rate_hz": rates, "cpu_percent_total": cpu, "processes": processes,
+                "node_tick_us": tick_us}
 
     def realtime_hops(self, config: Path, rate: float) -> dict:
         """Publish → receive on every topic the graph publishes, at a probe process."""
@@ -515,6 +554,95 @@ class Bench:
             shutil.rmtree(run_dir, ignore_errors=True)
         return result
 
+    def bare_topology_realtime(self, config: Path, rate: float) -> dict:
+        """The graph's topology bare (workers.worker_topo) on ``rate`` timers: the slowest
+        node's rate over the last rt_window_s, the CPU over the same, as realtime_graph."""
+        tag = time.monotonic_ns()
+        topology = Topology(load(config))
+        outs = {name: self.workdir / f"topo_{name}.{tag}.json" for name in topology.processes}
+        children = {name: self.procs.worker("topo", "--config", config, "--process", name,
+                                            "--mode", "realtime", "--rate", rate, "--window",
+                                            self.p["rt_window_s"], "--out", outs[name])
+                    for name in topology.processes}
+        k = len(children)
+        try:
+            for name, child in children.items():          # every node of it ticking
+                for _ in topology.processes[name]:
+                    started = read_json_lines(child, 30.0 + 5.0 * k,
+                                              until=lambda d: d.get("event") == "ticking")
+                    if "error" in started:
+                        return {"error": f"bare topology not started: {started['error']}"}
+            time.sleep(0.5)
+            cpu, _ = self._cpu_window(lambda: [c.proc.pid for c in children.values()])
+        finally:
+            self.procs.stop(list(children.values()))
+        rates = {}
+        for name, path in outs.items():
+            if not path.exists():
+                return {"error": f"bare topology process {name} gave no rate"}
+            rates.update(json.loads(path.read_text())["node_rate_hz"])
+        if None in rates.values() or not rates:
+            return {"error": f"a bare topology node gave no rate: {rates}"}
+        return {"rate_hz_requested": rate, "rate_hz": min(rates.values()),
+                "node_rate_hz": rates, "cpu_percent_total": cpu, "processes": k,
+                "executor": graph_executor(topology.config)}
+
+    def bare_topology_hops(self, config: Path, rate: float) -> dict:
+        """Publish → receive on every topic of the bare topology, at a probe process."""
+        topology = Topology(load(config))
+        children = [self.procs.worker("topo", "--config", config, "--process", name,
+                                      "--mode", "realtime", "--rate", rate, "--window", 1.0)
+                    for name in topology.processes]
+        types = topology.types()
+        try:
+            return self._probe({f"/bench_topo{t}": types[t] for t in topology.publisher}, rate)
+        finally:
+            self.procs.stop(children)
+
+    def bare_topology_stepped(self, config: Path, ticks: int, timeout=300.0) -> dict:
+        """The bare topology stepped: ms per tick of ``ticks`` ticks at its clock."""
+        topology = Topology(load(config))
+        match_s = load(config).run["discovery_timeout_s"] + 30.0
+        children = {name: self.procs.worker("topo", "--config", config, "--process", name,
+                                            "--mode", "stepped", "--ticks", ticks,
+                                            "--timeout", match_s)
+                    for name in topology.processes}
+        try:
+            return read_json_lines(children[topology.node("target").process], timeout)
+        finally:
+            self.procs.stop(list(children.values()))
+
+    def run_human(self) -> dict:
+        """The human preset in realtime: in one process at p["human_rates"] (downwards
+        until held), and at the highest of them in every layout of p["human_layouts"] next
+        to its bare topology in that layout; the CPU per tick of its nodes' steps and
+        publishes (their exit reports)."""
+        p = self.p
+        base = load(human_config()).as_dict()
+        out = {"config": human_config(), "rate_hz": base["run"]["rate_hz"], "single": {},
+               "layouts": {}}
+        for rate in p["human_rates"]:
+            self.log(f"  human preset realtime at {rate:g} Hz, single process")
+            path = self.config_file(layout_config(base, "single"), "human_single")
+            r = self.realtime_graph(path, rate, layout="single")
+            out["single"][f"{rate:g}"] = r
+            if held(r, rate):
+                break
+        out["max_rate_hz"] = max_held(out["single"])
+        top = out["layout_rate_hz"] = max(p["human_rates"])
+        for layout in p["human_layouts"]:
+            path = self.config_file(layout_config(base, layout), f"human_{layout}")
+            row = out["layouts"][layout] = {}
+            if layout == "single" and f"{top:g}" in out["single"]:
+                row["graph"] = out["single"][f"{top:g}"]
+            else:
+                self.log(f"  human preset realtime at {top:g} Hz, {layout}")
+                row["graph"] = self.realtime_graph(path, top, layout=layout)
+            self.log(f"  bare topology of the human preset at {top:g} Hz, {layout}")
+            row["bare_topology"] = self.bare_topology_realtime(path, top)
+            row["processes"] = len(Topology(load(path)).processes)
+        return out
+
     def run_realtime(self) -> dict:
         p = self.p
         config = default_config()
@@ -522,10 +650,10 @@ class Bench:
         k = len(topology.processes)                      # no recorder in the bench
         floors = {e: f"{FLOOR_PREFIX[e]}_ring" for e in EXECUTORS}
         out = {"rates_hz": [], "graph": {}, **{key: {} for key in floors.values()},
-               "graph_executor": graph_executor(topology.config),
+               "bare_topology": {}, "graph_executor": graph_executor(topology.config),
                "floor_executors": list(EXECUTORS)}
         processes = None
-        done = dict.fromkeys(["graph", *floors.values()], False)   # held (adaptive: stop)
+        done = dict.fromkeys(["graph", *floors.values(), "bare_topology"], False)  # held
         for rate in p["rates"]:                  # adaptive (quick): downwards until held
             if p["adaptive"] and all(done.values()):
                 break
@@ -542,6 +670,11 @@ class Bench:
                     b = self.realtime_ring(k, rate, executor)
                     out[key][f"{rate:g}"] = b
                     done[key] = held(b, rate)
+            if not (p["adaptive"] and done["bare_topology"]):
+                self.log(f"  bare topology of {k} processes at {rate:g} Hz")
+                b = self.bare_topology_realtime(config, rate)
+                out["bare_topology"][f"{rate:g}"] = b
+                done["bare_topology"] = held(b, rate)
         for rate in p["single_rates"]:
             self.log(f"  realtime graph at {rate:g} Hz, single process")
             out.setdefault("graph_single", {})[f"{rate:g}"] = self.realtime_graph(
@@ -555,18 +688,22 @@ class Bench:
             out[f"{FLOOR_PREFIX[executor]}_ping"] = self.realtime_ping(1000.0, executor)
         held_rate = max([float(r) for r, res in out["graph"].items() if held(res, float(r))],
                         default=None)
-        if held_rate and p["held_hops"]:      # where the graph keeps up: transport, not queues
-            self.log(f"  hops at {held_rate:g} Hz (held): graph, bare pings")
+        if held_rate:                         # where the graph keeps up: transport, not queues
+            self.log(f"  hops at {held_rate:g} Hz (held): graph, bare topology"
+                     + (", bare pings" if p["held_hops"] else ""))
             out["hops_held"] = {"rate_hz": held_rate,
                                 "graph": self.realtime_hops(config, held_rate),
-                                **{f"{FLOOR_PREFIX[e]}_ping": self.realtime_ping(held_rate, e)
-                                   for e in EXECUTORS}}
+                                "bare_topology": self.bare_topology_hops(config, held_rate)}
+            if p["held_hops"]:
+                out["hops_held"].update({f"{FLOOR_PREFIX[e]}_ping": self.realtime_ping(
+                    held_rate, e) for e in EXECUTORS})
         self.log("  loop probe at 1 kHz")
         out["loop"] = self.realtime_loop(config, 1000.0, p["loop_pulses"])
         for rate in p["loop_extra_rates"]:
             self.log(f"  loop probe at {rate:g} Hz")
             out.setdefault("loop_at", {})[f"{rate:g}"] = self.realtime_loop(
                 config, rate, p["loop_pulses"])
+        out["human"] = self.run_human()
         summarize_realtime(out)
         return out
 
@@ -630,7 +767,10 @@ class Bench:
         single["run"]["layout"] = "single"
         nodes = len(Topology(validate(single, "<bench>")).nodes)   # all on one executor
         runs = {k: [] for k in ("multi", "bare_multi", "bare_events_multi", "single",
-                                "bare_single", "bare_events_single")}
+                                "bare_single", "bare_events_single", "bare_topology_multi",
+                                "human_single")}
+        human = human_config()
+        human_rate = load(human).run["rate_hz"]
         for i in range(p["stepped_repeats"]):             # interleaved: same noise for all
             self.log(f"  stepped run {i + 1}/{p['stepped_repeats']}: graph {processes} "
                      f"processes, barriers, graph single process, barriers")
@@ -642,10 +782,14 @@ class Bench:
             for e in EXECUTORS:
                 runs[f"{FLOOR_PREFIX[e]}_single"].append(
                     self.stepped_bare(1, nodes, ticks, executor=e))
+            runs["bare_topology_multi"].append(self.bare_topology_stepped(config, ticks))
+            runs["human_single"].append(self.stepped_graph(human, p["stepped_s"], "single"))
         out = {"rate_hz": cfg.run["rate_hz"], "sim_s": p["stepped_s"], "ticks": ticks,
                "processes": processes, "answers_multiprocess": processes,
                "answers_single_process": nodes, "graph_executor": graph_executor(cfg),
-               "floor_executors": list(EXECUTORS), "runs": runs}
+               "floor_executors": list(EXECUTORS), "runs": runs,
+               "human_rate_hz": human_rate,
+               "human_ticks": int(round(p["stepped_s"] * human_rate)) + 1}
         for key in runs:
             kind, _, layout = key.rpartition("_")
             name = ("" if not kind else f"{kind}_") + "step_ms_" + (
@@ -818,6 +962,12 @@ def summarize_realtime(out: dict):
     """The realtime section's headline numbers (JSON field names of the report), and the
     per-sample hops dropped from the JSON (pooled p50/p99 per run kept)."""
     out["max_rate_hz"] = max_held(out["graph"])
+    out["bare_topology_max_rate_hz"] = max_held(out.get("bare_topology", {}))
+    human = out.get("human")
+    if human:                   # at the highest rate asked (1 kHz), as single_process at 1 kHz
+        top = human["single"].get(f"{max(float(r) for r in human['single']):g}", {})
+        out["human_max_rate_hz"] = top.get("rate_hz")
+        out["human_max_held_rate_hz"] = human["max_rate_hz"]
     for executor in EXECUTORS:
         prefix = FLOOR_PREFIX[executor]
         out[f"{prefix}_max_rate_hz"] = max_held(out.get(f"{prefix}_ring", {}))
@@ -831,8 +981,8 @@ def summarize_realtime(out: dict):
         out["hop_samples"] = len(hops)
     out["cpu_percent_total"] = out["graph"].get("1000", {}).get("cpu_percent_total")
     held_hops = out.get("hops_held", {})
-    pairs = [("graph", "held_hop")] + [(f"{FLOOR_PREFIX[e]}_ping", f"held_{FLOOR_PREFIX[e]}_hop")
-                                       for e in EXECUTORS]
+    pairs = [("graph", "held_hop"), ("bare_topology", "bare_topology_hop")] + [
+        (f"{FLOOR_PREFIX[e]}_ping", f"held_{FLOOR_PREFIX[e]}_hop") for e in EXECUTORS]
     for key, prefix in pairs:
         res = held_hops.get(key, {"error": "not run"})
         if "error" not in res:
@@ -912,6 +1062,9 @@ def main(argv=None) -> int:
             print("offline ...", flush=True)
             t = time.monotonic()
             res["offline"] = bench_offline(params["offline_s"], params["offline_repeats"])
+            human = res["offline"]["human"] = bench_offline_human(params["offline_s"],
+                                                                  params["offline_repeats"])
+            res["offline"]["human_rtf"] = human["rtf"]
             res["offline"]["sweep"] = sweep = bench_sweep(
                 params["sweep_s"], params["sweep_grid"], params["sweep_batch"],
                 params["sweep_cli_runs"], params["sweep_loop_runs"])

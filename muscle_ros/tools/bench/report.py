@@ -18,6 +18,9 @@ RT_VS_EVENTS_RING = 0.95          # … at ≥ 0.95× the events ring of as many
 RT_MIN_HZ = 950.0                 # … and at least 950 Hz
 HOP_FACTOR = 1.5                  # hop p99 ≤ 1.5× the floor's
 STEP_FACTOR = 1.25                # stepped ms/tick ≤ 1.25× the barrier's
+TOPOLOGY_RATE = 0.9               # realtime max held rate ≥ 0.9× the bare topology's
+HUMAN_RTF = 20.0                  # the human preset offline ≥ 20× real time
+HUMAN_RT_HZ = 950.0               # … in realtime, one process, at 1 kHz asked: ≥ 950 Hz
 SWEEP_SPEEDUP = 50.0              # sweep: ≥ 50× the configurations/s of one-by-one simulate
 SWEEP_BATCH1_RTF = 20.0           # … and a batch of 1 ≥ 20× real time
 LAYOUT_LABELS = {"processes": "processes", "single": "single process",
@@ -104,7 +107,36 @@ def targets(res: dict) -> list:
             add(f"hop p99 ≤ {HOP_FACTOR:g}× {floor} p99 ({where})",
                 f"{h:.3f} ms vs {bh:.3f} ms ({h / bh:.2f}×)", f"≤ {HOP_FACTOR:g}×",
                 h <= HOP_FACTOR * bh)
+    if o and "human_rtf" in o:
+        add(f"offline, human preset ≥ {HUMAN_RTF:g}× real time ({o['human']['rate_hz']:g} Hz)",
+            f"{o['human_rtf']:.1f}×", f"≥ {HUMAN_RTF:g}×", o["human_rtf"] >= HUMAN_RTF)
+    if rt:
+        g, b = rt.get("max_rate_hz"), rt.get("bare_topology_max_rate_hz")
+        if g is not None and b:
+            add(f"realtime, one process per node: max held rate ≥ {TOPOLOGY_RATE:g}× the bare "
+                f"topology's", f"{g:g} Hz vs {b:g} Hz ({g / b:.2f}×)", f"≥ {TOPOLOGY_RATE:g}×",
+                g >= TOPOLOGY_RATE * b)
+        h, bh = rt.get("held_hop_p99_ms"), rt.get("bare_topology_hop_p99_ms")
+        if h is not None and bh is not None:
+            add(f"hop p99 ≤ {HOP_FACTOR:g}× the bare topology's (at the held "
+                f"{rt['hops_held']['rate_hz']:g} Hz)", f"{h:.3f} ms vs {bh:.3f} ms "
+                f"({h / bh:.2f}×)", f"≤ {HOP_FACTOR:g}×", h <= HOP_FACTOR * bh)
+        hz = rt.get("human_max_rate_hz")
+        if hz is not None:
+            add(f"realtime, human preset, one process: ≥ {HUMAN_RT_HZ:g} Hz at 1 kHz asked",
+                f"{hz:.1f} Hz", f"≥ {HUMAN_RT_HZ:g} Hz", hz >= HUMAN_RT_HZ)
     if st:
+        g, b = st.get("step_ms_multiprocess"), st.get("bare_topology_step_ms_multiprocess")
+        if g is not None and b is not None:
+            add(f"stepped, processes: step ≤ {STEP_FACTOR:g}× the bare topology's",
+                f"{g:.3f} ms vs {b:.3f} ms ({g / b:.2f}×)", f"≤ {STEP_FACTOR:g}×",
+                g <= STEP_FACTOR * b)
+        h = st.get("human_step_ms_single_process")
+        if h is not None:
+            budget = 1e3 / st["human_rate_hz"]
+            add("stepped, human preset, single process: faster than real time",
+                f"{h:.3f} ms per {budget:g} ms tick ({budget / h:.2f}× real time)",
+                f"< {budget:g} ms", h < budget)
         for key, bare, label in (("step_ms_multiprocess", "bare_step_ms_multiprocess",
                                   "stepped, processes: step ≤ 1.25× bare barrier"),
                                  ("step_ms_single_process", "bare_step_ms_single_process",
@@ -150,6 +182,13 @@ def table(res: dict) -> str:
     if o:
         lines += [f"offline (1 kHz, {o['sim_s']:g} s): {o['rtf']:.1f}× real time, "
                   f"{o['step_us']:.1f} µs per step"]
+        hu = o.get("human")
+        if hu:
+            costs = ", ".join(f"{name} {us:.1f}" for name, us in
+                              hu.get("block_us_per_tick", {}).items())
+            lines += [f"offline, human preset ({hu['rate_hz']:g} Hz, {hu['sim_s']:g} s): "
+                      f"{hu['rtf']:.1f}× real time, {hu['step_us']:.1f} µs per step; CPU µs "
+                      f"per tick in each block's step: {costs}"]
         sw = o.get("sweep")
         if sw:
             lines += [f"sweep ({sw['runs']} runs of {sw['sim_s']:g} s at {sw['rate_hz']:g} Hz, "
@@ -197,6 +236,7 @@ def table(res: dict) -> str:
                   f"({len(rt.get('loop', {}).get('loops_ms', []))} pulses)",
                   f"  CPU of the graph at 1 kHz: {fmt(rt.get('cpu_percent_total'))} % "
                   f"(of {os.cpu_count() * 100} %)"]
+        lines += topology_lines(rt)
         for r, loop in rt.get("loop_at", {}).items():
             lines.append(f"  loop at {r} Hz: p50 {fmt(loop.get('loop_p50_ms'))} ms, p99 "
                          f"{fmt(loop.get('loop_p99_ms'))} ms ({loop.get('detected')} pulses)")
@@ -209,7 +249,13 @@ def table(res: dict) -> str:
                   f"  single process: {fmt(st['step_ms_single_process'])} ms/tick, "
                   f"barrier of {st['answers_single_process']} nodes "
                   f"{fmt(st['bare_step_ms_single_process'])} ms (single-threaded), "
-                  f"{fmt(st.get('bare_events_step_ms_single_process'))} ms (events)"]
+                  f"{fmt(st.get('bare_events_step_ms_single_process'))} ms (events)",
+                  f"  bare topology ({st['processes']} processes, the graph's nodes, topics and "
+                  f"clock, no models): {fmt(st.get('bare_topology_step_ms_multiprocess'))} "
+                  f"ms/tick",
+                  f"  human preset, single process ({st.get('human_ticks')} ticks at "
+                  f"{fmt(st.get('human_rate_hz'))} Hz): "
+                  f"{fmt(st.get('human_step_ms_single_process'))} ms/tick"]
     if sc:
         lines += scaling_lines(sc)
     nt = res.get("netns")
@@ -222,6 +268,52 @@ def table(res: dict) -> str:
             mark = {True: "met   ", False: "MISSED", None: "n/a   "}[r["met"]]
             lines.append(f"  {mark} {r['target']}: {r['value']} (goal {r['goal']})")
     return "\n".join(lines)
+
+
+def _tick_costs(run: dict) -> str:
+    """node: step/publish/period µs per tick, from a realtime run's exit reports."""
+    parts = []
+    for node, t in run.get("node_tick_us", {}).items():
+        parts.append(f"{node} {fmt(t.get('step'))}/{fmt(t.get('publish'))}/"
+                     f"{fmt(t.get('period'))}")
+    return ", ".join(parts)
+
+
+def topology_lines(rt: dict) -> list:
+    """The bare topology next to the graph; the human preset in realtime."""
+    lines = []
+    bt = rt.get("bare_topology", {})
+    if bt:
+        cells = ", ".join(f"{r} Hz → {fmt(v.get('rate_hz'), '', 4)}"
+                          + (f" (graph {fmt(rt['graph'].get(r, {}).get('rate_hz'), '', 4)})"
+                             if r in rt.get("graph", {}) else "") for r, v in bt.items())
+        lines.append(f"  bare topology (the graph's nodes, processes, topics, types, QoS, "
+                     f"executor; no models): {cells}; max held "
+                     f"{fmt(rt.get('bare_topology_max_rate_hz'))} Hz")
+    if "held_hop_p99_ms" in rt or "bare_topology_hop_p99_ms" in rt:
+        lines.append(f"  hop p99 at the held {fmt(rt.get('hops_held', {}).get('rate_hz'))} Hz: "
+                     f"graph {fmt(rt.get('held_hop_p99_ms'))} ms, bare topology "
+                     f"{fmt(rt.get('bare_topology_hop_p99_ms'))} ms")
+    g = rt.get("graph", {}).get("1000", {})
+    if g.get("node_tick_us"):
+        lines.append("  node tick at 1 kHz asked, µs step/publish/period: " + _tick_costs(g))
+    hu = rt.get("human")
+    if hu:
+        cells = ", ".join(f"{r} Hz → {fmt(v.get('rate_hz'), '', 4)}"
+                          for r, v in hu["single"].items())
+        lines.append(f"  human preset, one process: {cells} (max held "
+                     f"{fmt(hu.get('max_rate_hz'))} Hz)")
+        for layout, row in hu["layouts"].items():
+            gr, br = row["graph"].get("rate_hz"), row["bare_topology"].get("rate_hz")
+            ratio = f" ({gr / br:.2f}×)" if gr and br else ""
+            err = row["graph"].get("error") or row["bare_topology"].get("error")
+            lines.append(f"    {LAYOUT_LABELS[layout]} ({row['processes']} processes) at "
+                         f"{hu['layout_rate_hz']:g} Hz asked: graph {fmt(gr, '', 4)} Hz, bare topology "
+                         f"{fmt(br, '', 4)} Hz{ratio}"
+                         + (f"; error: {err.strip().splitlines()[-1][:160]}" if err else ""))
+            if row["graph"].get("node_tick_us"):
+                lines.append("      µs step/publish/period: " + _tick_costs(row["graph"]))
+    return lines
 
 
 def scaling_lines(sc: dict) -> list:

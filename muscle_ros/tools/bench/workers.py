@@ -41,7 +41,8 @@ from std_msgs.msg import Float64, String
 
 from ...graph.schema import load
 from ...graph.topology import CONTROLLER, START_TOPIC, Topology
-from ...nodes.block_node import LATCHED_QOS, REALTIME_QOS, graph_qos, message_class
+from ...nodes.block_node import (LATCHED_QOS, READY_QOS, REALTIME_QOS, graph_qos,
+                                 message_class)
 from .report import percentile
 
 EXECUTORS = ("single_threaded", "events")
@@ -205,6 +206,185 @@ def worker_clock(args):
     else:
         _emit({"error": f"barrier not matched in {args.timeout:.0f} s" if done.done()
                else "interrupted"})
+
+
+# ---------------------------------------------------------------------------------------
+# The graph's own topology, bare
+
+
+def _topo_node(spec, topology, qos, prefix, st):
+    """A bare node of ``spec``: a publisher per output (one reused message each, as
+    BlockNode, with as many JointState fields as the block sends) and a counting
+    subscription per published input, on the graph's topics under ``prefix``; an input's
+    arrival calls ``st["advance"]`` (stepped)."""
+    from ...graph.topology import message_type
+    from ...nodes.block_node import new_message
+    node = rclpy.create_node(f"bench_topo_{spec.name}")
+    block = spec.block
+    sample = block.initial_outputs(block.initial_state())
+    for key, port in block.outputs.items():
+        msg = new_message(port.kind, port.topic)
+        if isinstance(msg, JointState):
+            n = 1 if len(sample[key]) == 3 else 2     # JointSample, or with the impedance
+            msg.name = [f"{spec.name}{i}" for i in range(n)]
+            msg.position, msg.velocity, msg.effort = [0.0] * n, [0.0] * n, [0.0] * n
+        pub = node.create_publisher(message_class(message_type(port.kind)),
+                                    prefix + topology.topic(port.topic), qos)
+        st["pubs"].append((pub, msg))
+    for port in block.inputs.values():
+        topic = topology.topic(port.topic)
+        if topic not in topology.publisher:
+            continue                                    # optional, unpublished: as the graph
+        cell = [0]
+        st["counts"].append(cell)
+
+        def on_input(_msg, cell=cell):
+            cell[0] += 1
+            advance = st.get("advance")
+            if advance is not None:
+                advance()
+        node.create_subscription(message_class(message_type(port.kind)), prefix + topic,
+                                 on_input, qos)
+    return node
+
+
+def worker_topo(args):
+    """The graph's topology without its models: process ``--process`` of the topology of
+    ``--config`` (its nodes, each publishing one message per output per tick on the same
+    topics, types, QoS and executor, reading the same inputs), under ``/bench_topo``.
+    Realtime: each node on a timer (its rate over the last --window s, to --out).
+    Stepped: a clock in the target's process (the conductor's) releases ticks as the
+    conductor does (``run.ticks_in_flight`` ahead of the slowest node, heard on the
+    topology's progress topics); a node publishes tick k once /clock released it and
+    every input brought tick k − 1; the clock prints the ms per tick of --ticks ticks."""
+    config = load(args.config)
+    topology = Topology(config)
+    executor = config.run.get("executor", "single_threaded")
+    mode, prefix = args.mode, "/bench_topo"
+    qos = graph_qos(mode, conducted=True)
+    clock_topic, ready_topic = prefix + "/clock", prefix + "/ready"
+    expected = topology.subscriber_counts(False)
+    rclpy.init()
+    nodes, states = [], []
+    for spec in topology.processes[args.process]:
+        st = {"name": spec.name, "pubs": [], "counts": [], "tick": 0, "released": -1,
+              "times": deque(), "ready": False}
+        node = _topo_node(spec, topology, qos, prefix, st)
+        nodes.append(node)
+        states.append(st)
+
+        def publish(st=st, node=node):
+            stamp = node.get_clock().now().to_msg()
+            value = float(st["tick"])
+            for pub, msg in st["pubs"]:
+                if isinstance(msg, JointState):
+                    msg.header.stamp = stamp
+                    msg.position[0] = value
+                else:
+                    msg.data = value
+                pub.publish(msg)
+            st["tick"] += 1
+        if mode == "realtime":
+            def tick(st=st, publish=publish):
+                now, times = time.monotonic(), st["times"]
+                if not times:
+                    _emit({"event": "ticking", "node": st["name"]})
+                times.append(now)
+                while now - times[0] > args.window:
+                    times.popleft()
+                publish()
+            node.create_timer(1.0 / args.rate, tick)
+            continue
+
+        def advance(st=st, publish=publish):
+            while st["tick"] <= st["released"] and (
+                    st["tick"] == 0 or all(c[0] >= st["tick"] for c in st["counts"])):
+                publish()
+        st["advance"] = advance
+
+        def on_clock(msg, st=st):
+            st["released"] = msg.clock.sec * 1_000_000 + msg.clock.nanosec // 1000
+            st["advance"]()
+        node.create_subscription(Clock, clock_topic, on_clock, LATCHED_QOS)
+        ready = node.create_publisher(String, ready_topic, LATCHED_QOS)
+
+        def poll(st=st, ready=ready):
+            if not st["ready"] and all(
+                    pub.get_subscription_count() >= expected.get(pub.topic_name[len(prefix):], 0)
+                    for pub, _ in st["pubs"]):
+                st["ready"] = True                  # every reader of every output matched
+                ready.publish(String(data=st["name"]))
+        node.create_timer(0.05, poll)
+    if mode == "realtime":
+        try:
+            _spin(nodes, executor)
+        finally:
+            rates = {}
+            for st in states:
+                times = st["times"]
+                span = times[-1] - times[0] if len(times) > 1 else 0.0
+                rates[st["name"]] = (len(times) - 1) / span if span > 0 else None
+            if args.out:
+                Path(args.out).write_text(json.dumps({"node_rate_hz": rates}))
+        return
+    done = Future()
+    if args.process != topology.node("target").process:
+        _spin(nodes, executor)
+        return
+    clock_node = rclpy.create_node("bench_topo_clock")
+    clock = clock_node.create_publisher(Clock, clock_topic, LATCHED_QOS)
+    types = topology.types()
+    progress = dict.fromkeys(topology.progress_topics(), 0)
+    heard = set()
+    in_flight = config.run["ticks_in_flight"]
+    batch, steps = max(1, in_flight // 2), args.ticks - 1
+    cst = {"tick": -1, "t0": None, "t1": None}
+
+    def release(k):
+        cst["tick"] = k
+        clock.publish(Clock(clock=Time(sec=k // 1_000_000, nanosec=(k % 1_000_000) * 1000)))
+
+    def release_ahead(finished):
+        last = min(finished - 1 + in_flight, steps)
+        if last - cst["tick"] >= batch or (last == steps and last > cst["tick"]):
+            release(last)
+
+    def on_output(topic):
+        def cb(_data):
+            progress[topic] += 1
+            finished = min(progress.values())
+            if finished == steps + 1:
+                if cst["t1"] is None:
+                    cst["t1"] = time.perf_counter()
+                    done.set_result(True)
+            elif cst["t0"] is not None:
+                release_ahead(finished)
+        return cb
+    for topic in progress:
+        clock_node.create_subscription(message_class(types[topic]), prefix + topic,
+                                       on_output(topic), qos, raw=True)
+    clock_node.create_subscription(String, ready_topic, lambda m: heard.add(m.data), READY_QOS)
+    deadline = time.monotonic() + args.timeout
+
+    def start():
+        if (len(heard) == len(topology.nodes)
+                and clock.get_subscription_count() >= len(topology.nodes)):
+            clock_node.destroy_timer(timer)
+            cst["t0"] = time.perf_counter()
+            release_ahead(0)
+        elif time.monotonic() > deadline:
+            clock_node.destroy_timer(timer)
+            done.set_result(False)
+    timer = clock_node.create_timer(0.05, start)
+    _spin([clock_node, *nodes], executor, future=done)
+    if cst["t1"] is not None:
+        wall = cst["t1"] - cst["t0"]
+        _emit({"result": "topology", "executor": executor, "ticks": args.ticks,
+               "wall_s": wall, "step_ms": wall / args.ticks * 1e3,
+               "nodes": len(topology.nodes), "processes": len(topology.processes)})
+    else:
+        _emit({"error": f"bare topology not ready in {args.timeout:.0f} s (ready: "
+                        f"{sorted(heard)})" if done.done() else "interrupted"})
 
 
 # ---------------------------------------------------------------------------------------
@@ -406,7 +586,8 @@ def worker_loopcns(args):
 
 
 WORKERS = {"ring": worker_ring, "ping": worker_ping, "answer": worker_answer,
-           "clock": worker_clock, "probe": worker_probe, "loopcns": worker_loopcns}
+           "clock": worker_clock, "probe": worker_probe, "loopcns": worker_loopcns,
+           "topo": worker_topo}
 
 
 def worker_main(argv) -> int:
@@ -427,6 +608,8 @@ def worker_main(argv) -> int:
     p.add_argument("--config")
     p.add_argument("--pulses", type=int, default=10)
     p.add_argument("--period", type=float, default=0.5)
+    p.add_argument("--process", help="topo: which process of the topology")
+    p.add_argument("--mode", choices=("realtime", "stepped"), default="realtime")
     args = p.parse_args(argv)
     if args.kind == "loopcns":
         args.warmup = max(args.warmup, 4.0)     # Spindle II settles (p̲ = 2.9 /s) first
