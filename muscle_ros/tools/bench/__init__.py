@@ -7,7 +7,8 @@ Every number is measured in the same run as the floor it is compared with
   core (``ControlModel().force``, ``EvaluationModel().force``); and one float call as the
   muscle node's step makes it (``muscle_model(name).net_force(α, L)``).
 * **offline** — :func:`muscle_ros.graph.simulate.run` on the default config at a 1 kHz
-  step: simulated s per wall s.
+  step: simulated s per wall s; the human preset (config/oculomotor_human.yaml) at its
+  own rate likewise (``human_rtf``), with the CPU per tick of each block's step.
 * **realtime** — the default graph (``layout: processes``) at several rates: the eye's
   achieved rate (the slowest node's ticks per wall second; held: ≥ 99 % of the requested
   one), next to a bare ring of as many rclpy processes (each on a timer, publishing
@@ -15,11 +16,19 @@ Every number is measured in the same run as the floor it is compared with
   every topic the graph publishes, next to a bare rclpy JointState ping between two
   processes; the loop α out → spindle rate back at the CNS, with a probe in the CNS slot
   (below); the CPU of all graph processes (/proc/<pid>/stat).
+  The graph's own floor, its **bare topology** (``workers.worker_topo``): the same nodes
+  in the same processes, each publishing one message per output per tick on the same
+  topics, types, QoS and executor and reading the same inputs, no models — its highest
+  held rate, and its hops at the graph's highest held rate. Each node's exit report
+  gives its µs per tick in the block's step, in publishing, and between ticks. The human
+  preset: in one process from 1 kHz down until held (``human_max_rate_hz``: the rate at
+  1 kHz asked), and at 1 kHz in every layout beside its bare topology in that layout.
 * **stepped** — ms per tick of the stepped graph (every process, and ``layout: single``)
   next to a bare tick barrier with as many answers (a clock publishes a tick, K nodes
   each answer once, the clock waits for all): the same number of processes, one of
   them hosting the clock and one answering node as the conductor hosts the target; in
-  one process, the clock and K answering nodes on one executor.
+  one process, the clock and K answering nodes on one executor; the bare topology stepped
+  by a clock that releases ticks as the conductor does; the human preset in one process.
 * **scaling** — step cost with 2, 6, 12, 24 muscles (half direction +1, half −1):
   offline; and per layout (``processes``; ``single``; ``groups``, one group per muscle,
   its nodes from the topology) stepped ms per tick next to the barrier of as many

@@ -112,10 +112,11 @@ def targets(res: dict) -> list:
             f"{o['human_rtf']:.1f}×", f"≥ {HUMAN_RTF:g}×", o["human_rtf"] >= HUMAN_RTF)
     if rt:
         g, b = rt.get("max_rate_hz"), rt.get("bare_topology_max_rate_hz")
-        if g is not None and b:
+        if g is not None and b is not None:
             add(f"realtime, one process per node: max held rate ≥ {TOPOLOGY_RATE:g}× the bare "
-                f"topology's", f"{g:g} Hz vs {b:g} Hz ({g / b:.2f}×)", f"≥ {TOPOLOGY_RATE:g}×",
-                g >= TOPOLOGY_RATE * b)
+                f"topology's", f"{g:g} Hz vs {b:g} Hz" + (f" ({g / b:.2f}×)" if b else
+                                                          " (the floor held no rate)"),
+                f"≥ {TOPOLOGY_RATE:g}×", g >= TOPOLOGY_RATE * b)
         h, bh = rt.get("held_hop_p99_ms"), rt.get("bare_topology_hop_p99_ms")
         if h is not None and bh is not None:
             add(f"hop p99 ≤ {HOP_FACTOR:g}× the bare topology's (at the held "
