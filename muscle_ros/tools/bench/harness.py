@@ -46,7 +46,7 @@ FULL = dict(points=1_000_000, model_repeats=7, scalar_calls=50_000, offline_s=30
             scaling_bare=True, scaling_realtime=True, scaling_realtime_hz=250.0,
             single_rates=(250.0, 500.0, 1000.0), held_hops=True, loop_extra_rates=(250.0,),
             human_rates=(1000.0, 500.0, 250.0), human_layouts=("single", "groups", "processes"),
-            netns_rate_hz=200.0, sweep_s=10.0, sweep_grid=(32, 32), sweep_batch=256,
+            human_stepped_s=3.0, netns_rate_hz=200.0, sweep_s=10.0, sweep_grid=(32, 32), sweep_batch=256,
             sweep_cli_runs=8, sweep_loop_runs=16)
 QUICK = dict(points=1_000_000, model_repeats=3, scalar_calls=20_000, offline_s=3.0,
              offline_repeats=1, rates=(1000.0, 250.0, 100.0), adaptive=True, rt_warmup_s=0.5,
@@ -55,7 +55,8 @@ QUICK = dict(points=1_000_000, model_repeats=3, scalar_calls=20_000, offline_s=3
              scaling_realtime=True, scaling_realtime_hz=250.0, single_rates=(),
              loop_extra_rates=(), held_hops=False, netns_rate_hz=200.0, sweep_s=3.0,
              human_rates=(1000.0, 500.0, 250.0), human_layouts=("single", "groups", "processes"),
-             sweep_grid=(16, 16), sweep_batch=256, sweep_cli_runs=4, sweep_loop_runs=8)
+             human_stepped_s=1.0, sweep_grid=(16, 16), sweep_batch=256, sweep_cli_runs=4,
+             sweep_loop_runs=8)
 
 
 # ---------------------------------------------------------------------------------------
@@ -783,13 +784,14 @@ class Bench:
                 runs[f"{FLOOR_PREFIX[e]}_single"].append(
                     self.stepped_bare(1, nodes, ticks, executor=e))
             runs["bare_topology_multi"].append(self.bare_topology_stepped(config, ticks))
-            runs["human_single"].append(self.stepped_graph(human, p["stepped_s"], "single"))
+            runs["human_single"].append(self.stepped_graph(human, p["human_stepped_s"],
+                                                           "single"))
         out = {"rate_hz": cfg.run["rate_hz"], "sim_s": p["stepped_s"], "ticks": ticks,
                "processes": processes, "answers_multiprocess": processes,
                "answers_single_process": nodes, "graph_executor": graph_executor(cfg),
                "floor_executors": list(EXECUTORS), "runs": runs,
                "human_rate_hz": human_rate,
-               "human_ticks": int(round(p["stepped_s"] * human_rate)) + 1}
+               "human_ticks": int(round(p["human_stepped_s"] * human_rate)) + 1}
         for key in runs:
             kind, _, layout = key.rpartition("_")
             name = ("" if not kind else f"{kind}_") + "step_ms_" + (
