@@ -166,8 +166,10 @@ def bench_offline(duration_s=10.0, repeats=1, config=None) -> dict:
 
 
 def human_config() -> str:
-    """The human preset beside the default config (config/oculomotor_human.yaml)."""
-    return str(Path(default_config()).with_name("oculomotor_human.yaml"))
+    """The human preset of this source tree (config/oculomotor_human.yaml), else the one
+    beside the default config: the preset of the code being measured."""
+    own = Path(__file__).resolve().parents[3] / "config" / "oculomotor_human.yaml"
+    return str(own if own.exists() else Path(default_config()).with_name(own.name))
 
 
 def bench_offline_human(duration_s=10.0, repeats=1) -> dict:
@@ -704,7 +706,10 @@ class Bench:
             self.log(f"  loop probe at {rate:g} Hz")
             out.setdefault("loop_at", {})[f"{rate:g}"] = self.realtime_loop(
                 config, rate, p["loop_pulses"])
-        out["human"] = self.run_human()
+        try:
+            out["human"] = self.run_human()
+        except Exception as err:  # noqa: BLE001 — the graph's own figures are kept
+            out["human_error"] = f"{type(err).__name__}: {err}"
         summarize_realtime(out)
         return out
 
@@ -1082,7 +1087,11 @@ def main(argv=None) -> int:
             for part in ros_parts:
                 print(f"{part} ...", flush=True)
                 t = time.monotonic()
-                res[part] = getattr(bench, f"run_{part}")()
+                try:
+                    res[part] = getattr(bench, f"run_{part}")()
+                except Exception as err:  # noqa: BLE001 — the other parts' numbers are kept
+                    res.setdefault("errors", {})[part] = f"{type(err).__name__}: {err}"
+                    print(f"{part} failed: {res['errors'][part]}", flush=True)
                 took[part] = time.monotonic() - t
     finally:
         if bench is not None:
