@@ -45,6 +45,21 @@ from .cns import SpindleDecoder
 DEG = math.pi / 180.0
 
 
+
+def gated(state, target: float, latency_s: float, dt: float) -> tuple:
+    """The omnipause gate both generators keep: a new target θ* [rad] starts a saccade
+    ``latency_s`` [s] after it appeared, once none runs. (k, goal, pending_since, active,
+    desired, displacement) of the tick after ``state``'s."""
+    k = state.k + 1
+    goal, pending, active = state.goal, state.pending_since, state.active
+    desired, displacement = state.desired, state.displacement
+    if target != goal and pending < 0:
+        pending = k
+    if pending >= 0 and not active and (k - pending) * dt >= latency_s - 1e-12:
+        goal, pending, active = target, -1, True
+        desired, displacement = target - state.command, 0.0
+    return k, goal, pending, active, desired, displacement
+
 class BurstState(NamedTuple):
     k: int                 # tick
     goal: float            # θ* of the saccade being made or last made [rad]
@@ -120,15 +135,10 @@ class BurstGeneratorBlock:
 
     def step(self, state: BurstState, inputs, dt):
         inputs, held, counters = self.decoder.sanitized(inputs, state.held, state.counters)
-        k = state.k + 1
         target = min(max(inputs["target"], -self.angle_limit), self.angle_limit)
-        goal, pending, active = state.goal, state.pending_since, state.active
-        desired, displacement, command = state.desired, state.displacement, state.command
-        if target != goal and pending < 0:
-            pending = k
-        if pending >= 0 and not active and (k - pending) * dt >= self.latency_s - 1e-12:
-            goal, pending, active = target, -1, True
-            desired, displacement = target - command, 0.0
+        k, goal, pending, active, desired, displacement = gated(state, target,
+                                                                self.latency_s, dt)
+        command = state.command
         burst = 0.0
         if active:
             error = desired - displacement

@@ -64,6 +64,7 @@ from ..models.activation import activation_step, excitation
 from ..models.domain import ALPHA_RANGE
 from ..models.force_velocity import FV_SETS, force_velocity
 from .blocks import LENGTH_RANGE, Counters, muscle_model
+from .burst import gated
 from .cns import SpindleDecoder
 from .schema import ConfigError
 
@@ -309,15 +310,10 @@ class SaccadeGeneratorBlock:
 
     def step(self, state: SaccadeState, inputs, dt):
         inputs, held, counters = self.decoder.sanitized(inputs, state.held, state.counters)
-        k = state.k + 1
         target = min(max(inputs["target"], -self.angle_limit), self.angle_limit)
-        goal, pending, active = state.goal, state.pending_since, state.active
-        desired, displacement, command = state.desired, state.displacement, state.command
-        if target != goal and pending < 0:
-            pending = k
-        if pending >= 0 and not active and (k - pending) * dt >= self.latency_s - 1e-12:
-            goal, pending, active = target, -1, True
-            desired, displacement = target - command, 0.0
+        k, goal, pending, active, desired, displacement = gated(state, target,
+                                                                self.latency_s, dt)
+        command = state.command
         burst = 0.0
         if active:
             error = desired - displacement

@@ -28,12 +28,7 @@ def run(blocks, steps: int, dt: float, topics=None, ratios=None) -> dict:
     every = [(ratios or {}).get(b.name, 1) for b in blocks]
     if any(n != 1 for n in every):
         return _run_multirate(blocks, steps, dt, topics, every)
-    states = [b.initial_state() for b in blocks]
-    bus = {}
-    for b, s in zip(blocks, states):
-        for key, value in b.initial_outputs(s).items():
-            bus[b.outputs[key].topic] = value
-    trace = {topic: [value] for topic, value in bus.items() if topics is None or topic in topics}
+    states, bus, trace = _start(blocks, topics)
     fixed, wiring = [], []                  # optional inputs nobody publishes: their default
     for b in blocks:
         unpublished = {key: port for key, port in b.inputs.items() if port.topic not in bus}
@@ -61,12 +56,7 @@ def run(blocks, steps: int, dt: float, topics=None, ratios=None) -> dict:
 def _run_multirate(blocks, steps: int, dt: float, topics, every: list) -> dict:
     """:func:`run` with block i stepping at the ticks k ≡ 0 (mod every[i]) by every[i]·dt;
     the bus holds every topic's last message (zero-order hold)."""
-    states = [b.initial_state() for b in blocks]
-    bus = {}
-    for b, s in zip(blocks, states):
-        for key, value in b.initial_outputs(s).items():
-            bus[b.outputs[key].topic] = value
-    trace = {topic: [value] for topic, value in bus.items() if topics is None or topic in topics}
+    states, bus, trace = _start(blocks, topics)
     for b in blocks:
         required = [p.topic for p in b.inputs.values() if p.topic not in bus and p.default is None]
         if required:
@@ -139,3 +129,14 @@ def write_csv(trace: dict, muscles, dt: float, path) -> Path:
         for row in rows(trace, muscles, dt):
             w.writerow([repr(v) for v in row])
     return path
+
+
+def _start(blocks, topics) -> tuple:
+    """(states, bus, trace) at tick 0: every block's initial state and outputs."""
+    states = [b.initial_state() for b in blocks]
+    bus = {}
+    for b, s in zip(blocks, states):
+        for key, value in b.initial_outputs(s).items():
+            bus[b.outputs[key].topic] = value
+    trace = {topic: [value] for topic, value in bus.items() if topics is None or topic in topics}
+    return states, bus, trace
