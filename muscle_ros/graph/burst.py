@@ -60,6 +60,7 @@ def gated(state, target: float, latency_s: float, dt: float) -> tuple:
         desired, displacement = target - state.command, 0.0
     return k, goal, pending, active, desired, displacement
 
+
 class BurstState(NamedTuple):
     k: int                 # tick
     goal: float            # θ* of the saccade being made or last made [rad]
